@@ -1,0 +1,1 @@
+"""Output writers and readers: VTK particle snapshots (ParaView), probe CSVs, run-directory JSON."""
