@@ -1,0 +1,434 @@
+"""Case files: typed TOML schema, ``--set`` overrides, validation with key-naming errors.
+
+A case is a TOML file (SI units throughout) validated into the msgspec Structs below.
+Every problem -- missing file, TOML syntax, unknown key, wrong type, out-of-range
+value, inconsistent geometry -- is raised as a one-line :class:`CaseError` naming the
+file, the dotted key (``solver.pressure``, ``fluid[1].min``) and the offending value.
+This module must not import Warp.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import math
+import re
+import sys
+import types
+import typing
+from typing import Annotated, Any, Literal, Union
+
+import msgspec
+from msgspec import Meta, field
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "CaseError", "Case", "Time", "Particles", "Tank", "FluidBlock", "FluidProperties",
+    "Solver", "PressureProbe", "WaveGauge", "FrontProbe", "Probe", "Output", "Guards",
+    "load_case", "case_from_dict", "case_to_dict", "dump_toml",
+    "effective_max_speed", "effective_snapshot_interval", "support_radius",
+]
+
+Pos = Annotated[float, Meta(gt=0)]
+Vec2 = tuple[float, float]
+
+
+class CaseError(Exception):
+    """Invalid case input; ``str(err)`` is one line: ``file: key = value: problem``."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(" ".join(str(message).splitlines()))
+        self.key = key
+
+
+class _Table(msgspec.Struct, forbid_unknown_fields=True):
+    """Base of all case tables: unknown keys are errors."""
+
+
+class Time(_Table):
+    """[time]: simulated duration, output cadence and time-step limits."""
+    end: Pos                                              # [s] simulated end time
+    output_interval: Pos                                  # [s] probe/CSV output period
+    cfl: Annotated[float, Meta(gt=0, le=1)] = 0.2         # [-] Courant number on max speed
+    dt_max: Pos = 1e-3                                    # [s] upper bound on the step
+    viscous_number: Annotated[float, Meta(gt=0, le=0.5)] = 0.125  # [-] dt <= C*dx^2/nu
+    force_number: Annotated[float, Meta(gt=0, le=1)] = 0.25  # [-] dt <= C*sqrt(dx/|a|)
+
+
+class Particles(_Table):
+    """[particles]: initial lattice spacing and kernel/neighbour settings."""
+    spacing: Pos                                          # [m] initial particle spacing dx
+    support_ratio: Annotated[float, Meta(ge=1.5, le=4.0)] = 2.6  # [-] kernel support / dx
+    max_neighbors: Annotated[int, Meta(ge=16, le=256)] = 64      # [-] neighbour list capacity
+
+
+class Tank(_Table):
+    """[tank]: rectangular tank, origin at the bottom-left inner corner."""
+    length: Pos                                           # [m] inner length (x)
+    height: Pos                                           # [m] inner height (y)
+
+
+class FluidBlock(_Table):
+    """[[fluid]]: an axis-aligned block of water, corners in the tank frame."""
+    min: Vec2                                             # [m] lower-left corner (x, y)
+    max: Vec2                                             # [m] upper-right corner (x, y)
+
+
+class FluidProperties(_Table):
+    """[fluid_properties]: physical properties of the liquid and gravity."""
+    density: Pos = 1000.0                                 # [kg/m^3] rest density
+    viscosity: Annotated[float, Meta(ge=0)] = 1.0e-6      # [m^2/s] kinematic viscosity
+    gravity: Vec2 = (0.0, -9.81)                          # [m/s^2] body acceleration (may be 0)
+
+
+class Solver(_Table):
+    """[solver]: pressure Poisson solver, turbulence, shifting and free-surface settings."""
+    pressure: Literal["jacobi", "cg"] = "cg"              # Poisson solver
+    tolerance: Annotated[float, Meta(gt=0, lt=1)] = 1e-4  # [-] relative residual to stop at
+    max_iterations: Annotated[int, Meta(ge=1)] = 500      # [-] Poisson iterations per step
+    jacobi_omega: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] Jacobi damping factor
+    turbulence: Literal["laminar", "sps"] = "laminar"     # SPS = Smagorinsky sub-particle scale
+    smagorinsky_constant: Pos = 0.2                       # [-] Cs of the SPS model
+    shifting: Annotated[float, Meta(ge=0, le=0.5)] = 0.05  # [-] shifting eps (paper: 0..0.1)
+    kernel_correction: bool = True                        # renormalise kernel gradients
+    free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
+    max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
+
+
+class _Probe(_Table, tag_field="kind"):
+    """Base of [[probes]]; ``name`` becomes a CSV column."""
+    name: str
+
+
+class PressureProbe(_Probe, tag="pressure"):
+    """[[probes]] kind="pressure": pressure at a point."""
+    position: Vec2                                        # [m] point in the tank frame
+
+
+class WaveGauge(_Probe, tag="wave_gauge"):
+    """[[probes]] kind="wave_gauge": free-surface elevation at a station."""
+    x: float                                              # [m] station, tank frame
+
+
+class FrontProbe(_Probe, tag="front"):
+    """[[probes]] kind="front": position of the leading fluid front (dam break)."""
+    direction: Literal["+x", "-x"] = "+x"                 # direction the front travels
+
+
+Probe = Union[PressureProbe, WaveGauge, FrontProbe]
+
+
+class Output(_Table):
+    """[output]: particle snapshot files."""
+    snapshots: bool = True                                # write VTU/PVD particle snapshots
+    snapshot_interval: Annotated[float, Meta(ge=0)] = 0.0  # [s] 0 = time.output_interval
+    walls: bool = True                                    # include wall/dummy particles
+
+
+class Guards(_Table):
+    """[guards]: conditions that stop a diverging run."""
+    max_speed: Annotated[float, Meta(ge=0)] = 0.0         # [m/s] 0 = 10*sqrt(2|g|H)
+    max_outside_fraction: Annotated[float, Meta(ge=0)] = 0.0  # [-] fluid fraction allowed out
+    max_unconverged_steps: Annotated[int, Meta(ge=1)] = 20    # [-] consecutive unconverged solves
+
+
+class Case(_Table, kw_only=True):
+    """A whole case file. Later versions add [motion], [[baffles]], [initial_surface]."""
+    name: str = ""                                        # short case name
+    description: str = ""                                 # free text
+    time: Time
+    particles: Particles
+    tank: Tank
+    fluid: Annotated[list[FluidBlock], Meta(min_length=1)]
+    fluid_properties: FluidProperties = field(default_factory=FluidProperties)
+    solver: Solver = field(default_factory=Solver)
+    probes: list[Probe] = field(default_factory=list)
+    output: Output = field(default_factory=Output)
+    guards: Guards = field(default_factory=Guards)
+
+
+_RESERVED = {"motion", "baffles", "initial_surface"}
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_MISSING = object()
+
+
+# ----------------------------------------------------------------- formatting helpers
+def _fmt(v: Any, limit: int = 80) -> str:
+    """A value as a one-line TOML literal (also used in error messages)."""
+    if isinstance(v, bool):
+        s = "true" if v else "false"
+    elif isinstance(v, int):
+        s = str(v)
+    elif isinstance(v, float):
+        s = "nan" if math.isnan(v) else repr(v)
+    elif isinstance(v, str):
+        s = json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
+    elif isinstance(v, (list, tuple)):
+        s = "[" + ", ".join(_fmt(x, 0) for x in v) + "]"
+    elif isinstance(v, dict):
+        s = "{ " + ", ".join(f"{_key(k)} = {_fmt(x, 0)}" for k, x in v.items()) + " }"
+    else:
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+    return s if not limit or len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _key(k: str) -> str:
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _fmt(k, 0)
+
+
+def _dotted(tokens) -> str:
+    out = ""
+    for t in tokens:
+        out += f"[{t}]" if isinstance(t, int) else (f".{t}" if out else t)
+    return out
+
+
+def _fail(source: str, tokens, value: Any, problem: str):
+    key = _dotted(tokens)
+    shown = "" if value is _MISSING else f" = {_fmt(value)}"
+    raise CaseError(f"{source}: {key}{shown}: {problem}", key=key)
+
+
+# ----------------------------------------------------------------- schema navigation
+def _type_at(tokens):
+    """Schema type at a key path, or (None, i) where token i is not in the schema."""
+    tp: Any = Case
+    for i, tok in enumerate(tokens):
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin in (Union, types.UnionType):  # tagged probe union
+            if tok == "kind":
+                tp = Literal[tuple(a.__struct_config__.tag for a in args)]
+                continue
+            hits = [a for a in args if tok in _fields(a)]
+            if not hits:
+                return None, i
+            tp = _fields(hits[0])[tok]
+        elif isinstance(tp, type) and issubclass(tp, msgspec.Struct):
+            if tok not in _fields(tp):
+                return None, i
+            tp = _fields(tp)[tok]
+        elif origin is list and isinstance(tok, int):
+            tp = args[0]
+        elif origin is tuple and isinstance(tok, int) and tok < len(args):
+            tp = args[tok]
+        else:
+            return None, i
+    return tp, len(tokens)
+
+
+@functools.cache
+def _fields(cls) -> dict:
+    """Field name -> annotation (Annotated stripped) of a Struct class."""
+    return typing.get_type_hints(cls)
+
+
+def _allowed(tokens, node: Any = None) -> str:
+    """Keys allowed in the table at ``tokens`` (for a probe, those of its ``kind``)."""
+    tp, _ = _type_at(tokens)
+    args = typing.get_args(tp) if typing.get_origin(tp) in (Union, types.UnionType) else (tp,)
+    kind = node.get("kind") if isinstance(node, dict) else None
+    structs = [a for a in args if isinstance(a, type) and issubclass(a, msgspec.Struct)]
+    structs = [a for a in structs if a.__struct_config__.tag == kind] or structs
+    return ", ".join(dict.fromkeys(n for a in structs for n in _fields(a)))
+
+
+def _lookup(data: Any, tokens):
+    for t in tokens:
+        try:
+            data = data[t]
+        except (KeyError, IndexError, TypeError):
+            return _MISSING
+    return data
+
+
+# ----------------------------------------------------------------- validation
+_AT_RE = re.compile(r"^(.*?)(?: - at `\$(.*)`)?$")
+
+
+def _parse_path(p: str) -> list:
+    return [int(i) if i else k for k, i in re.findall(r"\.([^.\[]+)|\[(\d+)\]", p)]
+
+
+def _rewrite(err: msgspec.ValidationError, data: dict, source: str):
+    msg, path = _AT_RE.match(str(err)).groups()
+    tokens = _parse_path(path or "")
+    if m := re.match(r"Object contains unknown field `(.*)`", msg):
+        where, allowed = _dotted(tokens) or "the top level", _allowed(tokens, _lookup(data, tokens))
+        hint = (" (reserved for a later version, not supported yet)" if not tokens and
+                m[1] in _RESERVED else f" (allowed in {where}: {allowed})")
+        _fail(source, tokens + [m[1]], _lookup(data, tokens + [m[1]]), "unknown key" + hint)
+    if m := re.match(r"Object missing required field `(.*)`", msg):
+        _fail(source, tokens + [m[1]], _MISSING, "missing required key")
+    value = _lookup(data, tokens)
+    if msg.startswith(("Invalid enum value", "Invalid value")):
+        choices = typing.get_args(_type_at(tokens)[0])
+        _fail(source, tokens, value, "expected one of " + ", ".join(map(_fmt, choices)))
+    msg = msg.replace("`object`", "table").replace("`", "")
+    _fail(source, tokens, value, msg[:1].lower() + msg[1:])
+
+
+def case_from_dict(d: dict, source: str = "<dict>") -> Case:
+    """Validate a plain dict (as parsed from TOML) into a :class:`Case`."""
+    if not isinstance(d, dict):
+        raise CaseError(f"{source}: expected a table at the top level, got {type(d).__name__}")
+    try:
+        case = msgspec.convert(d, Case)
+    except msgspec.ValidationError as e:
+        _rewrite(e, d, source)
+    _check(case, source)
+    return case
+
+
+def _check_finite(v: Any, tokens: list, source: str):
+    if isinstance(v, float) and not math.isfinite(v):
+        _fail(source, tokens, v, "must be finite")
+    if isinstance(v, (dict, list, tuple)):
+        for k, x in v.items() if isinstance(v, dict) else enumerate(v):
+            _check_finite(x, tokens + [k], source)
+
+
+def _check(c: Case, src: str):
+    """Semantic (cross-field) checks, after the type/range checks of msgspec."""
+    _check_finite(case_to_dict(c), [], src)
+    L, H, dx = c.tank.length, c.tank.height, c.particles.spacing
+    tol = 1e-9 * max(L, H)
+    if c.time.output_interval > c.time.end:
+        _fail(src, ["time", "output_interval"], c.time.output_interval,
+              f"must not exceed time.end = {_fmt(c.time.end)}")
+    if min(L, H) < 4 * dx * (1 - 1e-9):
+        _fail(src, ["particles", "spacing"], dx, f"too coarse for tank {_fmt(L)} x {_fmt(H)} m "
+              "(need at least 4 spacings across)")
+    tank = f"outside the tank (0..{_fmt(L)}, 0..{_fmt(H)})"
+    for i, b in enumerate(c.fluid):
+        if not all(lo < hi for lo, hi in zip(b.min, b.max)):
+            _fail(src, ["fluid", i, "max"], b.max, f"must be greater than min {_fmt(b.min)}")
+        for k, p in (("min", b.min), ("max", b.max)):
+            if not (-tol <= p[0] <= L + tol and -tol <= p[1] <= H + tol):
+                _fail(src, ["fluid", i, k], p, tank)
+        w, h = b.max[0] - b.min[0], b.max[1] - b.min[1]
+        if min(w, h) < dx * (1 - 1e-9):
+            _fail(src, ["fluid", i, "max"], b.max, f"block {_fmt(w)} x {_fmt(h)} m is smaller "
+                  f"than one particle spacing {_fmt(dx)} (min {_fmt(b.min)})")
+    seen: dict[str, int] = {}
+    for i, p in enumerate(c.probes):
+        if not _NAME_RE.fullmatch(p.name):
+            _fail(src, ["probes", i, "name"], p.name,
+                  "must match [A-Za-z_][A-Za-z0-9_]* (it becomes a CSV column)")
+        if p.name in seen:
+            _fail(src, ["probes", i, "name"], p.name,
+                  f"duplicate probe name (also probes[{seen[p.name]}])")
+        seen[p.name] = i
+        if isinstance(p, PressureProbe) and not (
+                -tol <= p.position[0] <= L + tol and -tol <= p.position[1] <= H + tol):
+            _fail(src, ["probes", i, "position"], p.position, tank)
+        if isinstance(p, WaveGauge) and not -tol <= p.x <= L + tol:
+            _fail(src, ["probes", i, "x"], p.x, f"outside the tank (0..{_fmt(L)})")
+
+
+# ----------------------------------------------------------------- overrides and loading
+def _parse_key(key: str) -> list:
+    parts = re.sub(r"\[(\d+)\]", r".\1", key.strip()).split(".")
+    if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*|\d+", p) for p in parts):
+        raise ValueError
+    return [int(p) if p.isdigit() else p for p in parts]
+
+
+def _apply_override(data: dict, item: str, source: str):
+    key, sep, raw = item.partition("=")
+    if not sep:
+        raise CaseError(f"{source}: --set {item!r}: expected KEY=VALUE")
+    try:
+        parsed = tomllib.loads("v = " + raw)
+        value = parsed["v"] if len(parsed) == 1 else raw.strip()
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    try:
+        tokens = _parse_key(key)
+    except ValueError:
+        raise CaseError(f"{source}: --set {key.strip()!r}: not a valid dotted key") from None
+    head = f"{source}: --set {_dotted(tokens)} = {_fmt(value)}"
+    tp, bad = _type_at(tokens)
+    if tp is None:
+        allowed = _allowed(tokens[:bad])
+        hint = (" (reserved for a later version, not supported yet)" if bad == 0 and
+                tokens[0] in _RESERVED else f" (allowed: {allowed})" if allowed else "")
+        raise CaseError(f"{head}: unknown key {_fmt(_dotted(tokens[:bad + 1]))}{hint}",
+                        key=_dotted(tokens))
+    node: Any = data
+    for i, tok in enumerate(tokens):
+        last = i == len(tokens) - 1
+        if isinstance(node, list) and isinstance(tok, int) and tok <= len(node):
+            if tok == len(node):
+                node.append({})
+        elif isinstance(node, dict) and isinstance(tok, str):
+            if tok not in node:
+                is_list = typing.get_origin(_type_at(tokens[: i + 1])[0]) in (list, tuple)
+                node[tok] = [] if is_list else {}
+        elif isinstance(node, list) and isinstance(tok, int):
+            raise CaseError(f"{head}: index {tok} out of range ({_dotted(tokens[:i])} has "
+                            f"{len(node)} entries; index {len(node)} appends)", key=_dotted(tokens))
+        else:
+            raise CaseError(f"{head}: {_dotted(tokens[:i])} = {_fmt(node)} is not a "
+                            f"{'table' if isinstance(tok, str) else 'array'}", key=_dotted(tokens))
+        if last:
+            node[tok] = value
+        else:
+            node = node[tok]
+
+
+def load_case(path, overrides: typing.Iterable[str] = ()) -> Case:
+    """Read a TOML case file, apply ``--set KEY=VALUE`` overrides and validate it."""
+    source = str(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except OSError as e:
+        raise CaseError(f"{source}: cannot read case file ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise CaseError(f"{source}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise CaseError(f"{source}: TOML syntax error: {e}") from None
+    for item in overrides:
+        _apply_override(data, item, source)
+    return case_from_dict(data, source)
+
+
+def case_to_dict(case: Case) -> dict:
+    """The case as plain builtins (dicts, lists, tuples, scalars; probes carry ``kind``)."""
+    return msgspec.to_builtins(case)
+
+
+def dump_toml(case: Case) -> str:
+    """Serialise a case to TOML text that reloads to an equal :class:`Case`."""
+    head, body = [], []
+    for k, v in case_to_dict(case).items():
+        if isinstance(v, dict):
+            body += ["", f"[{_key(k)}]"] + [f"{_key(a)} = {_fmt(b, 0)}" for a, b in v.items()]
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for x in v:
+                body += ["", f"[[{_key(k)}]]"] + [f"{_key(a)} = {_fmt(b, 0)}" for a, b in x.items()]
+        else:
+            head.append(f"{_key(k)} = {_fmt(v, 0)}")
+    return "\n".join(head + body).lstrip("\n") + "\n"
+
+
+# ----------------------------------------------------------------- derived quantities
+def effective_max_speed(case: Case) -> float:
+    """[m/s] guards.max_speed, or 10*sqrt(2|g|H) when it is 0 (inf if g = 0)."""
+    if case.guards.max_speed > 0:
+        return case.guards.max_speed
+    g = math.hypot(*case.fluid_properties.gravity)
+    return 10.0 * math.sqrt(2.0 * g * case.tank.height) if g > 0 else math.inf
+
+
+def effective_snapshot_interval(case: Case) -> float:
+    """[s] output.snapshot_interval, or time.output_interval when it is 0."""
+    return case.output.snapshot_interval or case.time.output_interval
+
+
+def support_radius(case: Case) -> float:
+    """[m] kernel support radius = support_ratio * spacing."""
+    return case.particles.support_ratio * case.particles.spacing
