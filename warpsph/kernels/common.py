@@ -1,0 +1,74 @@
+"""Shared pieces of every SPH kernel: the parameter struct, particle kinds and the Wendland C2 kernel.
+
+Conventions (PySPH's vocabulary): ``i`` is the particle, ``j`` its neighbour, ``x_ij = x_i - x_j``,
+``r_ij = |x_ij|``, ``e_ij = x_ij / r_ij``, ``grad_w_ij = grad_i W(x_ij)``, ``vol_j`` the particle volume.
+``h`` is the kernel SUPPORT radius (W = 0 for r >= h), not the smoothing length.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+# Particle kinds, stored per particle as int32. Particles are ordered [fluid | wall | dummy].
+FLUID = wp.constant(0)
+WALL = wp.constant(1)
+DUMMY = wp.constant(2)
+
+# Pressure-equation row types (per fluid or wall particle)
+ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE
+ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: free-surface fluid, or a wall particle with no fluid near it
+
+
+@wp.struct
+class SPHParams:
+    """Constant parameters of one simulation (set once in setup, passed to every kernel)."""
+
+    h: float  # kernel support radius [m]
+    dx: float  # particle spacing [m]
+    vol: float  # particle volume dx^2 [m^2] (2D)
+    rho: float  # fluid density [kg/m^3]
+    nu: float  # kinematic viscosity [m^2/s]
+    cs_dx_sq: float  # (c_s dx)^2 of the Smagorinsky model [m^2]
+    w0: float  # Wendland C2 normalisation 7 / (pi h^2) [1/m^2]
+    fs_threshold: float  # free surface where div r < fs_threshold [-]
+    shift_eps: float  # shifting coefficient eps [-]
+    max_shift: float  # largest shift in one step [m]
+    kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
+    symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
+    n_fluid: int  # number of fluid particles
+    n_rows: int  # fluid + wall particles (the PPE unknowns)
+    max_neighbors: int  # neighbour-list slots per particle
+
+
+@wp.func
+def kernel_w(r: float, h: float, w0: float):
+    """Wendland C2 kernel W(r) [1/m^2] in 2D, support radius h."""
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    a = 1.0 - q
+    return w0 * a * a * a * a * (4.0 * q + 1.0)
+
+
+@wp.func
+def kernel_dw(r: float, h: float, w0: float):
+    """Radial derivative dW/dr [1/m^3] of the Wendland C2 kernel (<= 0)."""
+    q = r / h
+    if q >= 1.0:
+        return 0.0
+    a = 1.0 - q
+    return -20.0 * w0 * q * a * a * a / h
+
+
+@wp.func
+def kernel_grad_w(x_ij: wp.vec2, r: float, h: float, w0: float):
+    """grad_i W(x_i - x_j) [1/m^3]; zero at r = 0."""
+    if r <= 0.0:
+        return wp.vec2(0.0, 0.0)
+    return x_ij * (kernel_dw(r, h, w0) / r)
+
+
+@wp.func
+def neighbor(nbr: wp.array(dtype=wp.int32), i: int, k: int, cap: int):
+    """Index of the k-th listed neighbour of particle i."""
+    return nbr[i * cap + k]

@@ -1,0 +1,55 @@
+"""Velocity correction by the pressure gradient (paper Eq. 11) and drift (Eq. 12)."""
+
+import warp as wp
+
+from .common import SPHParams, kernel_grad_w, neighbor
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def pressure_gradient(
+    i: int,
+    x: wp.array(dtype=wp.vec2),
+    p: wp.array(dtype=float),
+    corr: wp.array(dtype=wp.mat22),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    params: SPHParams,
+):
+    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2]."""
+    x_i = x[i]
+    p_i = p[i]
+    b_i = corr[i]
+    g = wp.vec2(0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        x_ij = x_i - x[j]
+        r_ij = wp.length(x_ij)
+        if r_ij < params.h:
+            g += (params.vol * (p[j] - p_i)) * (b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0))
+    return g / params.rho
+
+
+@wp.kernel
+def correct_and_drift(
+    p: wp.array(dtype=float),
+    v_star: wp.array(dtype=wp.vec2),
+    corr: wp.array(dtype=wp.mat22),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    dt: wp.array(dtype=float),
+    params: SPHParams,
+    # outputs
+    x: wp.array(dtype=wp.vec2),
+    v: wp.array(dtype=wp.vec2),
+    x_new: wp.array(dtype=wp.vec2),
+):
+    """V^{n+1} = V* - dt <grad p/rho>; r^{n+1} = r^n + dt V^{n+1}, fluid only.
+
+    Writes the new position to x_new (neighbours still read x); the caller copies it back.
+    """
+    i = wp.tid()
+    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, corr, nbr, nbr_count, params)
+    v[i] = v_new
+    x_new[i] = x[i] + dt[0] * v_new

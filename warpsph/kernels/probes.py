@@ -1,0 +1,71 @@
+"""Probes evaluated on the device at output times: pressure points, wave gauges, the dam-break front."""
+
+import warp as wp
+
+from .common import ROW_UNKNOWN, SPHParams, kernel_w
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def sample_pressure(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec2),
+    p: wp.array(dtype=float),
+    probe_x: wp.array(dtype=wp.vec2),
+    offset: wp.vec2,
+    params: SPHParams,
+    # outputs
+    value: wp.array(dtype=float),
+):
+    """Shepard-interpolated fluid pressure at each probe point [Pa] (probe_x in the tank frame [m]).
+
+    NaN when the fluid covers less than 10 % of the kernel support there (no fluid near the probe).
+    """
+    k = wp.tid()
+    q = probe_x[k] + offset
+    q3 = wp.vec3(q[0], q[1], 0.0)
+    num = float(0.0)
+    den = float(0.0)
+    for j in wp.hash_grid_query(grid, q3, params.h):
+        if j < params.n_fluid:
+            r = wp.length(q - x[j])
+            if r < params.h:
+                w = params.vol * kernel_w(r, params.h, params.w0)
+                num += w * p[j]
+                den += w
+    if den < 0.1:
+        value[k] = wp.nan
+    else:
+        value[k] = num / den
+
+
+@wp.kernel
+def sample_surface_height(
+    x: wp.array(dtype=wp.vec2),
+    gauge_x: wp.array(dtype=float),
+    offset: wp.vec2,
+    params: SPHParams,
+    # outputs
+    height: wp.array2d(dtype=float),
+):
+    """Wave gauges: height [m] (tank frame) of the highest fluid particle's top within dx/2 of each
+    gauge line, shape (n_gauges, 1), initialised to -inf by the caller. Launch dim (n_fluid, n_gauges)."""
+    i, g = wp.tid()
+    x_i = x[i] - offset
+    if wp.abs(x_i[0] - gauge_x[g]) <= 0.5 * params.dx:
+        wp.atomic_max(height, g, 0, x_i[1] + 0.5 * params.dx)
+
+
+@wp.kernel
+def sample_front(
+    x: wp.array(dtype=wp.vec2),
+    offset: wp.vec2,
+    direction: float,
+    params: SPHParams,
+    # outputs
+    front: wp.array(dtype=float),
+):
+    """Leading edge: max over fluid of direction * x (+ dx/2) [m], tank frame; front[0] preset to -inf."""
+    i = wp.tid()
+    wp.atomic_max(front, 0, direction * (x[i][0] - offset[0]) + 0.5 * params.dx)

@@ -1,0 +1,74 @@
+"""Particle shifting (paper Eqs. 13-16) with a first-order Taylor correction of V and p.
+
+``dr_i = eps sum_j V_j x_ij W_ij`` pushes a particle from crowded towards empty regions. At the free
+surface it would push outward (the paper is silent; about 0.14-0.39 eps dx per step), so free-surface
+particles keep only its tangential part (Lind et al. 2012). A shift is capped at ``max_shift``.
+"""
+
+import warp as wp
+
+from .common import ROW_UNKNOWN, SPHParams, kernel_w, neighbor
+from .correction import pressure_gradient
+from .predictor import velocity_gradient
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def compute_shift(
+    x: wp.array(dtype=wp.vec2),
+    v: wp.array(dtype=wp.vec2),
+    p: wp.array(dtype=float),
+    corr: wp.array(dtype=wp.mat22),
+    normal: wp.array(dtype=wp.vec2),
+    row_type: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    dr: wp.array(dtype=wp.vec2),
+    dv: wp.array(dtype=wp.vec2),
+    dp: wp.array(dtype=float),
+):
+    """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa]."""
+    i = wp.tid()
+    x_i = x[i]
+    s = wp.vec2(0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        x_ij = x_i - x[j]
+        r_ij = wp.length(x_ij)
+        if r_ij < params.h:
+            s += (params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
+    d = params.shift_eps * s
+    free_surface = row_type[i] != ROW_UNKNOWN
+    if free_surface:
+        n = normal[i]
+        d = d - wp.dot(d, n) * n
+    m = wp.length(d)
+    if m > params.max_shift:
+        d = d * (params.max_shift / m)
+    g_v = velocity_gradient(i, x, v, corr, nbr, nbr_count, params)
+    dr[i] = d
+    dv[i] = g_v * d
+    if free_surface:
+        dp[i] = 0.0
+    else:
+        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, corr, nbr, nbr_count, params))
+
+
+@wp.kernel
+def apply_shift(
+    dr: wp.array(dtype=wp.vec2),
+    dv: wp.array(dtype=wp.vec2),
+    dp: wp.array(dtype=float),
+    # outputs
+    x: wp.array(dtype=wp.vec2),
+    v: wp.array(dtype=wp.vec2),
+    p: wp.array(dtype=float),
+):
+    """x += dr, v += dv, p += dp (fluid only)."""
+    i = wp.tid()
+    x[i] = x[i] + dr[i]
+    v[i] = v[i] + dv[i]
+    p[i] = p[i] + dp[i]

@@ -1,0 +1,88 @@
+"""Model (static data of a simulation) and State (what changes every step), newton-style."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .builder import ParticleSet
+from .kernels.common import SPHParams
+
+
+class State:
+    """Evolving particle data, ordered [fluid | wall | dummy].
+
+    Attributes:
+        x: positions [m], shape (n,), vec2.
+        v: velocities [m/s], shape (n,), vec2 (walls and dummies move with the tank).
+        p: gauge pressure [Pa], shape (n,) (the next pressure solve's warm start).
+        t: simulated time [s] (host float; kernels read the solver's device copy).
+        step: steps taken.
+    """
+
+    def __init__(self, x: np.ndarray, p: np.ndarray, device):
+        self.x = wp.array(x.astype(np.float32), dtype=wp.vec2, device=device)
+        self.v = wp.zeros(len(x), dtype=wp.vec2, device=device)
+        self.p = wp.array(p.astype(np.float32), dtype=float, device=device)
+        self.t = 0.0
+        self.step = 0
+
+    def numpy(self) -> dict:
+        """Host copies of x, v, p (a device sync: call between steps, never inside one)."""
+        return {"x": self.x.numpy(), "v": self.v.numpy(), "p": self.p.numpy()}
+
+
+class Model:
+    """Static description: particle counts and kinds, wall pairing, kernel parameters, tank.
+
+    Attributes:
+        params: SPHParams passed to every kernel.
+        kind: particle kind (FLUID 0, WALL 1, DUMMY 2), shape (n,), int32.
+        dummy_wall: wall particle of each dummy, shape (n_dummy,), int32.
+        gravity: (gx, gy) [m/s^2].
+    """
+
+    def __init__(self, case, particles: ParticleSet, device):
+        self.case = case
+        self.device = wp.get_device(device)
+        self.n_fluid = particles.n_fluid
+        self.n_wall = particles.n_wall
+        self.n_dummy = particles.n_dummy
+        self.n = particles.n
+        self.n_rows = self.n_fluid + self.n_wall
+        self.dummy_rows = particles.dummy_rows
+        self.dx = case.particles.spacing
+        self.h = case.particles.support_ratio * self.dx
+        self.tank_length = case.tank.length
+        self.tank_height = case.tank.height
+        self.gravity = tuple(case.fluid_properties.gravity)
+        self.density = case.fluid_properties.density
+        self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)
+        self.kind_host = particles.kind
+        self.dummy_wall = wp.array(particles.dummy_wall, dtype=wp.int32, device=self.device)
+        self._initial = particles
+
+        s = case.solver
+        prm = SPHParams()
+        prm.h = self.h
+        prm.dx = self.dx
+        prm.vol = self.dx * self.dx
+        prm.rho = self.density
+        prm.nu = case.fluid_properties.viscosity
+        prm.cs_dx_sq = (s.smagorinsky_constant * self.dx) ** 2
+        prm.w0 = 7.0 / (math.pi * self.h * self.h)
+        prm.fs_threshold = s.free_surface_threshold
+        prm.shift_eps = s.shifting
+        prm.max_shift = s.max_shift * self.dx
+        prm.kernel_correction = 1 if s.kernel_correction else 0
+        prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
+        prm.n_fluid = self.n_fluid
+        prm.n_rows = self.n_rows
+        prm.max_neighbors = case.particles.max_neighbors
+        self.params = prm
+
+    def state(self) -> State:
+        """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
+        return State(self._initial.x, self._initial.p, self.device)
