@@ -1,10 +1,53 @@
-"""Wall and dummy particles: the Neumann pressure condition (paper Eq. 18) and wall kinematics."""
+"""Wall and dummy particles: their pressure (the Neumann condition, paper Eq. 18) and velocity.
+
+The pressure gradient at a wall is ``grad p = rho (g - dV_wall/dt)`` (viscous term neglected, as the
+paper suggests). Wall particles take it from their fluid neighbours, dummies from their wall
+particle; both are set after each pressure solve and enter the next one as known values.
+"""
 
 import warp as wp
 
-from .common import SPHParams, kernel_w
+from .common import FLUID, SPHParams, kernel_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def extrapolate_wall_pressure(
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    wall_force: wp.array(dtype=wp.vec2),
+    params: SPHParams,
+    # outputs
+    p: wp.array(dtype=float),
+):
+    """p_wall = sum_j W_wj (p_j + rho (g - a).(x_w - x_j)) / sum_j W_wj over fluid j [Pa].
+
+    Launch over the wall particles (n_fluid <= i < n_rows); zero without fluid neighbours.
+    Above a free surface this extends the hydrostatic field linearly (negative values included):
+    clamping it to zero would put a kink in the pressure seen by the surface particles beside
+    the wall and drive a spurious flow away from it.
+    """
+    i = params.n_fluid + wp.tid()
+    x_i = x[i]
+    f = wall_force[0]
+    num = float(0.0)
+    den = float(0.0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        if kind[j] == FLUID:
+            x_ij = x_i - x[j]
+            r_ij = wp.length(x_ij)
+            if r_ij < params.h:
+                w = kernel_w(r_ij, params.h, params.w0)
+                num += w * (p[j] + params.rho * wp.dot(f, x_ij))
+                den += w
+    value = float(0.0)
+    if den > 0.0:
+        value = num / den
+    p[i] = value
 
 
 @wp.kernel
@@ -13,27 +56,18 @@ def update_dummy_pressure(
     dummy_wall: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
     params: SPHParams,
-    first_dummy: int,
     # outputs
     p: wp.array(dtype=float),
 ):
-    """p_dummy = p_wall + rho (g - dV_wall/dt).(x_dummy - x_wall) [Pa].
+    """Paper Eq. 18: p_dummy = p_wall + rho (g - dV_wall/dt).(x_dummy - x_wall) [Pa].
 
-    dummy_wall: index of each dummy's wall particle, shape (n_dummy,); wall_force[0]: g - a_wall [m/s^2].
-    The viscous term of Eq. 18 is neglected (as the paper suggests).
+    dummy_wall: wall particle of each dummy, shape (n_dummy,); wall_force[0] = g - a_wall [m/s^2].
+    Launch over the dummies (i >= n_rows).
     """
     k = wp.tid()
-    d = first_dummy + k
+    d = params.n_rows + k
     w = dummy_wall[k]
     p[d] = p[w] + params.rho * wp.dot(wall_force[0], x[d] - x[w])
-
-
-@wp.kernel
-def flag_row_pressure(row_type: wp.array(dtype=wp.int32), p: wp.array(dtype=float)):
-    """Zero the pressure of Dirichlet rows (free surface, dry walls) before a Jacobi solve."""
-    i = wp.tid()
-    if row_type[i] != 0:
-        p[i] = 0.0
 
 
 @wp.kernel
@@ -41,52 +75,23 @@ def wall_intermediate_velocity(
     v: wp.array(dtype=wp.vec2),
     wall_force: wp.array(dtype=wp.vec2),
     dt: wp.array(dtype=float),
-    first_wall: int,
+    params: SPHParams,
     # outputs
     v_star: wp.array(dtype=wp.vec2),
 ):
-    """V*_wall = V_wall + dt (g - a_wall) for walls and dummies [m/s].
+    """V*_wall = V_wall + dt (g - a_wall) for walls and dummies [m/s] (launch over i >= n_fluid).
 
     With this, div V* near a wall already holds the Neumann condition dp/dn = rho (g - a).n: a fluid
-    at rest has div V* = 0 and the pressure solve returns hydrostatics exactly. With V*_wall = V_wall
-    the wall layer would add a spurious source (an 11 % steeper hydrostatic gradient at 15 rows).
+    at rest has div V* = 0 and the pressure solve returns hydrostatics. With V*_wall = V_wall the
+    wall layer adds a spurious source (measured: an 11 % steeper hydrostatic gradient at 15 rows).
     """
-    k = wp.tid()
-    i = first_wall + k
+    i = params.n_fluid + wp.tid()
     v_star[i] = v[i] + dt[0] * wall_force[0]
 
 
 @wp.kernel
-def extrapolate_wall_pressure(
-    x: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
-    params: SPHParams,
-    p_wall: wp.array(dtype=float),
-):
-    k = wp.tid()
-    i = params.n_fluid + k
-    num = float(0.0)
-    den = float(0.0)
-    for q in range(nbr_count[i]):
-        j = nbr[i * params.max_neighbors + q]
-        if kind[j] == 0:
-            x_ij = x[i] - x[j]
-            r = wp.length(x_ij)
-            if r < params.h:
-                w = kernel_w(r, params.h, params.w0)
-                num += w * (p[j] + params.rho * wp.dot(wall_force[0], x_ij))
-                den += w
-    val = float(0.0)
-    if den > 0.0:
-        val = num / den
-    p_wall[k] = val
-
-
-@wp.kernel
-def copy_wall_pressure(p_wall: wp.array(dtype=float), first: int, p: wp.array(dtype=float)):
-    k = wp.tid()
-    p[first + k] = p_wall[k]
+def zero_free_surface_pressure(row_type: wp.array(dtype=wp.int32), p: wp.array(dtype=float)):
+    """p = 0 on free-surface rows before a solve (their Dirichlet value; also the warm start)."""
+    i = wp.tid()
+    if row_type[i] != 0:
+        p[i] = 0.0

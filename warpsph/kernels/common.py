@@ -14,9 +14,9 @@ FLUID = wp.constant(0)
 WALL = wp.constant(1)
 DUMMY = wp.constant(2)
 
-# Pressure-equation row types (per fluid or wall particle)
+# Pressure-equation row types (per fluid particle)
 ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE
-ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: free-surface fluid, or a wall particle with no fluid near it
+ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: a free-surface particle
 
 
 @wp.struct

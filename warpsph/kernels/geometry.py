@@ -8,7 +8,7 @@ nothing. The outward surface normal is ``-sum_j V_j grad_w_ij``, normalised.
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, ROW_ZERO, SPHParams, kernel_grad_w, neighbor
+from .common import ROW_UNKNOWN, ROW_ZERO, SPHParams, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -16,7 +16,6 @@ wp.set_module_options({"enable_backward": False})
 @wp.kernel
 def compute_geometry(
     x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     params: SPHParams,
@@ -26,16 +25,15 @@ def compute_geometry(
     normal: wp.array(dtype=wp.vec2),
     row_type: wp.array(dtype=wp.int32),
 ):
-    """For fluid and wall particles (i < n_rows).
+    """For fluid particles (i < n_fluid).
 
-    corr: B_i [-], shape (n_rows,); div_r [-]; normal: unit outward normal (zero inside the bulk);
-    row_type: ROW_ZERO for free-surface fluid and for wall particles without fluid neighbours.
+    corr: B_i [-], shape (n_fluid,); div_r [-]; normal: unit outward normal (zero inside the bulk);
+    row_type: ROW_ZERO for free-surface particles (p = 0), else ROW_UNKNOWN.
     """
     i = wp.tid()
     x_i = x[i]
     m = wp.mat22(0.0, 0.0, 0.0, 0.0)
     grad_sum = wp.vec2(0.0, 0.0)
-    n_fluid_nbrs = int(0)
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
         x_ij = x_i - x[j]
@@ -44,8 +42,6 @@ def compute_geometry(
             grad_w_ij = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             m += params.vol * wp.outer(x_ij, grad_w_ij)
             grad_sum += params.vol * grad_w_ij
-            if kind[j] == FLUID:
-                n_fluid_nbrs += 1
     div = -(m[0, 0] + m[1, 1])
     div_r[i] = div
     b = wp.identity(n=2, dtype=float)
@@ -60,9 +56,6 @@ def compute_geometry(
         n = -grad_sum / g
     normal[i] = n
     rt = ROW_UNKNOWN
-    if kind[i] == FLUID:
-        if div < params.fs_threshold:
-            rt = ROW_ZERO
-    elif n_fluid_nbrs == 0:
+    if div < params.fs_threshold:
         rt = ROW_ZERO
     row_type[i] = rt

@@ -1,17 +1,25 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-For each PPE row i (fluid or wall) the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
+For each fluid particle i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
 ``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``.
-``B`` is ``B_i`` (the paper's form, not symmetric) or ``(B_i + B_j)/2`` (symmetric positive-definite:
-the form CG needs). Known pressures leave the unknowns: free-surface rows are identity rows with
-``p = 0``; dummy particles carry the pressure of the last step's Neumann condition (paper Eq. 18 uses
-the wall pressure at step n), so their ``a_ij p_j`` moves to the right-hand side.
-Storage: ``diag`` (n_rows,) and ``offdiag`` (n_rows * max_neighbors,) aligned with the neighbour list.
+``B`` is ``B_i`` (the paper's form, not symmetric: Jacobi) or ``(B_i + B_j)/2`` (symmetric
+positive-definite: the form CG needs). Known pressures leave the unknowns: free-surface rows are
+identity rows with ``p = 0``; wall and dummy particles carry the pressure set after the last solve
+(the Neumann condition of Eq. 18 evaluated at step n, as the paper writes it), so their
+``a_ij p_j`` moves to the right-hand side.
+
+Linear consistency: with a truncated support (rows under the free surface) ``A`` does not vanish
+on a linear field, ``A p_lin = c_i . grad p`` with ``c_i = sum_j a_ij x_ij``, and the solution
+sags below hydrostatics; the surface then sinks. The right-hand side therefore carries
+``c_i . <grad p>_i`` of the warm-start pressure, a lagged correction that keeps ``A`` symmetric
+and makes hydrostatics an exact discrete solution.
+
+Storage: ``diag`` (n_fluid,) and ``offdiag`` (n_fluid * max_neighbors,) aligned with the neighbour list.
 """
 
 import warp as wp
 
-from .common import DUMMY, ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
+from .common import ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -21,7 +29,6 @@ def assemble_ppe(
     x: wp.array(dtype=wp.vec2),
     v_star: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
@@ -34,7 +41,7 @@ def assemble_ppe(
     rhs: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
 ):
-    """Weights, right-hand side [Pa/m^2] and div V* [1/s] of every PPE row (i < n_rows)."""
+    """Weights, right-hand side [Pa/m^2] and div V* [1/s] of every fluid row (i < n_fluid)."""
     i = wp.tid()
     cap = params.max_neighbors
     n = nbr_count[i]
@@ -47,33 +54,37 @@ def assemble_ppe(
         return
     x_i = x[i]
     v_i = v_star[i]
+    p_i = p[i]
     b_i = corr[i]
     d = float(0.0)
     known = float(0.0)
     div = float(0.0)
+    c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
+    grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the warm-start pressure
     for k in range(n):
         j = neighbor(nbr, i, k, cap)
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         a_ij = float(0.0)
         if r_ij < params.h and r_ij > 0.0:
-            grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
-            div += params.vol * wp.dot(v_star[j] - v_i, b_i * grad_w)
-            b_ij = b_i
-            if params.symmetric_laplacian != 0 and j < params.n_rows:
-                b_ij = 0.5 * (b_i + corr[j])
+            grad_w_ij = b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
+            grad_p += (params.vol * (p[j] - p_i)) * grad_w_ij
             e_ij = x_ij / r_ij
-            a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, b_ij * grad_w) / r_ij, 0.0)
+            if params.symmetric_laplacian != 0 and j < params.n_fluid:
+                grad_w_ij = 0.5 * (b_i + corr[j]) * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
         d += a_ij
+        c_i += a_ij * x_ij
         o = float(0.0)
-        if kind[j] == DUMMY:
+        if j >= params.n_fluid:
             known += a_ij * p[j]
         elif row_type[j] == ROW_UNKNOWN:
             o = a_ij
         offdiag[i * cap + k] = o
     diag[i] = d
     div_v[i] = div
-    rhs[i] = -params.rho * div / dt[0] + known
+    rhs[i] = -params.rho * div / dt[0] + known + wp.dot(c_i, grad_p)
 
 
 @wp.kernel

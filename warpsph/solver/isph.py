@@ -1,10 +1,10 @@
 """The improved ISPH time step (Shamsoddini 2018), one stage per kernel launch.
 
-Per step, as in the paper: neighbours -> geometry (B, div r, free surface) -> shifting of the last
-step's positions with Taylor correction -> [eddy viscosity] -> predictor V* -> PPE -> velocity
-correction and drift -> dummy pressures (Neumann, Eq. 18). Shifting runs at the start of a step,
-on that step's fresh neighbour lists, rather than at the end of the previous one: the same sequence
-of operations with one neighbour search per step instead of two.
+Per step, as in the paper: neighbours -> geometry (B, div r, free surface) -> shifting with Taylor
+correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation -> velocity correction
+and drift -> wall and dummy pressures (Neumann, Eq. 18). Shifting runs at the start of a step, on
+that step's fresh neighbour lists, rather than at the end of the previous one: the same sequence of
+operations with one neighbour search per step instead of two.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..kernels import boundary, correction, diagnostics, geometry, neighbors, predictor, ppe, shifting
+from ..kernels import boundary, correction, diagnostics, geometry, neighbors, ppe, predictor, shifting
 from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
 
@@ -20,10 +20,10 @@ from .pressure import PRESSURE_SOLVERS, PPESystem
 class ISPHSolver:
     """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
 
-    Scratch attributes (device arrays): ``corr`` B_i (n_rows,) mat22; ``div_r`` (n_rows,);
-    ``normal`` (n_rows,) vec2; ``row_type`` (n_rows,) int32; ``nu_t`` [m^2/s] (n_rows,);
-    ``v_star`` [m/s] (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2 (gravity + frame
-    force on the fluid); ``wall_force`` [m/s^2] (1,) vec2 (g - wall acceleration, for Eq. 18).
+    Scratch (device arrays): ``corr`` B_i, (n_fluid,) mat22; ``div_r`` (n_fluid,); ``normal``
+    (n_fluid,) vec2; ``row_type`` (n_fluid,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
+    (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any frame force on
+    the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18.
     """
 
     def __init__(self, model: Model):
@@ -31,29 +31,29 @@ class ISPHSolver:
         m, d = model, model.device
         cs = m.case.solver
         cap = m.params.max_neighbors
-        n, rows = m.n, m.n_rows
+        n, nf, rows = m.n, m.n_fluid, m.n_rows
         self.grid = wp.HashGrid(128, 128, 1, device=d)
         self.grid.reserve(n)
         self.x3 = wp.zeros(n, dtype=wp.vec3, device=d)
         self.nbr = wp.zeros(rows * cap, dtype=wp.int32, device=d)
         self.nbr_count = wp.zeros(rows, dtype=wp.int32, device=d)
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
-        self.corr = wp.zeros(rows, dtype=wp.mat22, device=d)
-        self.div_r = wp.zeros(rows, dtype=float, device=d)
-        self.normal = wp.zeros(rows, dtype=wp.vec2, device=d)
-        self.row_type = wp.zeros(rows, dtype=wp.int32, device=d)
+        self.corr = wp.zeros(nf, dtype=wp.mat22, device=d)
+        self.div_r = wp.zeros(nf, dtype=float, device=d)
+        self.normal = wp.zeros(nf, dtype=wp.vec2, device=d)
+        self.row_type = wp.zeros(nf, dtype=wp.int32, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
-        self.x_new = wp.zeros(m.n_fluid, dtype=wp.vec2, device=d)
-        self.dr = wp.zeros(m.n_fluid, dtype=wp.vec2, device=d)
-        self.dv = wp.zeros(m.n_fluid, dtype=wp.vec2, device=d)
-        self.dp = wp.zeros(m.n_fluid, dtype=float, device=d)
+        self.x_new = wp.zeros(nf, dtype=wp.vec2, device=d)
+        self.dr = wp.zeros(nf, dtype=wp.vec2, device=d)
+        self.dv = wp.zeros(nf, dtype=wp.vec2, device=d)
+        self.dp = wp.zeros(nf, dtype=float, device=d)
         self.dt = wp.zeros(1, dtype=float, device=d)
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
-        self.system = PPESystem(rows, cap, self.nbr, self.nbr_count, d)
+        self.system = PPESystem(nf, cap, self.nbr, self.nbr_count, d)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega
         )
@@ -61,10 +61,11 @@ class ISPHSolver:
         self.shift = cs.shifting > 0.0
         self._views = None
 
-    # -- stages -----------------------------------------------------------------------------
     def _launch(self, kernel, dim, inputs, outputs=()):
-        wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
+        if dim > 0:
+            wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
 
+    # -- stages, in the order of the step ----------------------------------------------------
     def find_neighbors(self, s: State):
         m = self.model
         self._launch(neighbors.copy_to_grid_points, m.n, [s.x], [self.x3])
@@ -80,18 +81,17 @@ class ISPHSolver:
         m = self.model
         self._launch(
             geometry.compute_geometry,
-            m.n_rows,
-            [s.x, m.kind, self.nbr, self.nbr_count, m.params],
+            m.n_fluid,
+            [s.x, self.nbr, self.nbr_count, m.params],
             [self.corr, self.div_r, self.normal, self.row_type],
         )
 
     def shift_particles(self, s: State):
         m = self.model
-        nl = [self.nbr, self.nbr_count, m.params]
         self._launch(
             shifting.compute_shift,
             m.n_fluid,
-            [s.x, s.v, s.p, self.corr, self.normal, self.row_type, *nl],
+            [s.x, s.v, s.p, self.corr, self.normal, self.row_type, self.nbr, self.nbr_count, m.params],
             [self.dr, self.dv, self.dp],
         )
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
@@ -100,32 +100,32 @@ class ISPHSolver:
         m = self.model
         nl = [self.nbr, self.nbr_count]
         if self.sps:
-            self._launch(predictor.compute_eddy_viscosity, m.n_rows, [s.x, s.v, self.corr, *nl, m.params], [self.nu_t])
-        self._launch(
-            boundary.wall_intermediate_velocity,
-            m.n - m.n_fluid,
-            [s.v, self.wall_force, self.dt, m.n_fluid],
-            [self.v_star],
-        )
+            self._launch(predictor.compute_eddy_viscosity, m.n_fluid, [s.x, s.v, self.corr, *nl, m.params], [self.nu_t])
         self._launch(
             predictor.predict_velocity,
             m.n_fluid,
             [s.x, s.v, self.nu_t, self.corr, *nl, self.body_force, self.dt, m.params],
             [self.v_star],
         )
+        self._launch(
+            boundary.wall_intermediate_velocity,
+            m.n - m.n_fluid,
+            [s.v, self.wall_force, self.dt, m.params],
+            [self.v_star],
+        )
 
     def solve_pressure(self, s: State):
         m = self.model
         sy = self.system
+        p_fluid = self._fluid_pressure(s)
+        self._launch(boundary.zero_free_surface_pressure, m.n_fluid, [self.row_type], [p_fluid])
         self._launch(
             ppe.assemble_ppe,
-            m.n_rows,
-            [s.x, self.v_star, s.p, m.kind, self.row_type, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
+            m.n_fluid,
+            [s.x, self.v_star, s.p, self.row_type, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
             [sy.diag, sy.offdiag, sy.rhs, sy.div_v],
         )
-        p_rows = self._rows_view(s)
-        self._launch(boundary.flag_row_pressure, m.n_rows, [self.row_type], [p_rows])
-        self.pressure.solve(p_rows)
+        self.pressure.solve(p_fluid)
 
     def correct(self, s: State):
         m = self.model
@@ -137,19 +137,18 @@ class ISPHSolver:
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
-    def update_dummies(self, s: State):
+    def update_boundary_pressure(self, s: State):
         m = self.model
-        if m.n_dummy:
-            self._launch(
-                boundary.update_dummy_pressure,
-                m.n_dummy,
-                [s.x, m.dummy_wall, self.wall_force, m.params, m.n_rows],
-                [s.p],
-            )
+        self._launch(
+            boundary.extrapolate_wall_pressure,
+            m.n_wall,
+            [s.x, m.kind, self.nbr, self.nbr_count, self.wall_force, m.params],
+            [s.p],
+        )
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
-    # -- the step ---------------------------------------------------------------------------
     def step(self, s: State, dt: float) -> None:
-        """Advance s by dt [s] in place; no host synchronisation (CG's residual checks aside)."""
+        """Advance s by dt [s] in place. No host synchronisation (CG's residual checks aside)."""
         self.dt.fill_(dt)
         self.find_neighbors(s)
         self.compute_geometry(s)
@@ -158,24 +157,24 @@ class ISPHSolver:
         self.predict(s)
         self.solve_pressure(s)
         self.correct(s)
-        self.update_dummies(s)
+        self.update_boundary_pressure(s)
         s.t += dt
         s.step += 1
 
     def prepare(self, s: State) -> None:
-        """Make a fresh state consistent before the first step: neighbours, flags, dummy pressures."""
+        """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
         self.find_neighbors(s)
         self.compute_geometry(s)
-        self.update_dummies(s)
+        self.update_boundary_pressure(s)
 
-    def _rows_view(self, s: State):
+    def _fluid_pressure(self, s: State):
         if self._views is None or self._views[0] is not s.p:
-            self._views = (s.p, s.p[: self.model.n_rows])
+            self._views = (s.p, s.p[: self.model.n_fluid])
         return self._views[1]
 
     # -- diagnostics (host reads: between steps only) -----------------------------------------
     def fluid_stats(self, s: State, margin: float) -> dict:
-        """Max speed, non-finite count, particles outside the tank (+ margin [m]) and max |p|."""
+        """Max speed [m/s], non-finite count, fluid outside the tank (+ margin [m]), max |p| [Pa]."""
         m = self.model
         self.stats.zero_()
         lo = wp.vec2(-margin, -margin)
@@ -191,5 +190,5 @@ class ISPHSolver:
         }
 
     def free_surface_flags(self) -> np.ndarray:
-        """Host copy of the free-surface flags of the fluid (1 = free surface) at the last geometry pass."""
-        return self.row_type.numpy()[: self.model.n_fluid]
+        """Host copy of the fluid's free-surface flags (1 = free surface) from the last geometry pass."""
+        return self.row_type.numpy()
