@@ -3,7 +3,7 @@
 One pass computes ``M_i = sum_j V_j x_ij (x) grad_w_ij`` (uncorrected). Then
 ``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support) and ``div r_i = -trace(M_i)``,
 which is div r with the UNcorrected gradient: with B applied it would be identically 2 and detect
-nothing. The outward surface normal is ``-sum_j V_j grad_w_ij``, normalised.
+nothing.
 """
 
 import warp as wp
@@ -22,18 +22,16 @@ def compute_geometry(
     # outputs
     corr: wp.array(dtype=wp.mat22),
     div_r: wp.array(dtype=float),
-    normal: wp.array(dtype=wp.vec2),
     row_type: wp.array(dtype=wp.int32),
 ):
     """For fluid particles (i < n_fluid).
 
-    corr: B_i [-], shape (n_fluid,); div_r [-]; normal: unit outward normal (zero inside the bulk);
+    corr: B_i [-], shape (n_fluid,); div_r [-];
     row_type: ROW_ZERO for free-surface particles (p = 0), else ROW_UNKNOWN.
     """
     i = wp.tid()
     x_i = x[i]
     m = wp.mat22(0.0, 0.0, 0.0, 0.0)
-    grad_sum = wp.vec2(0.0, 0.0)
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
         x_ij = x_i - x[j]
@@ -41,7 +39,6 @@ def compute_geometry(
         if r_ij < params.h:
             grad_w_ij = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             m += params.vol * wp.outer(x_ij, grad_w_ij)
-            grad_sum += params.vol * grad_w_ij
     div = -(m[0, 0] + m[1, 1])
     div_r[i] = div
     b = wp.identity(n=2, dtype=float)
@@ -50,11 +47,6 @@ def compute_geometry(
     if params.kernel_correction != 0 and wp.abs(det) > 0.05:
         b = -wp.inverse(m)
     corr[i] = b
-    g = wp.length(grad_sum)
-    n = wp.vec2(0.0, 0.0)
-    if g > 1.0e-6 / params.dx:
-        n = -grad_sum / g
-    normal[i] = n
     rt = ROW_UNKNOWN
     if div < params.fs_threshold:
         rt = ROW_ZERO

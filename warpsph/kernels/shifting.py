@@ -2,12 +2,14 @@
 
 ``dr_i = eps sum_j V_j x_ij W_ij`` pushes a particle from crowded towards empty regions. At the free
 surface it would push outward (the paper is silent; about 0.14-0.39 eps dx per step), so free-surface
-particles keep only its tangential part (Lind et al. 2012). A shift is capped at ``max_shift``.
+particles keep only its tangential part (Lind et al. 2012), and the particles beneath them (within a
+support) lose any outward part: left alone, the second row creeps into the first, 5e-4 dx a step
+on a lattice at rest. A shift is capped at ``max_shift``.
 """
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, SPHParams, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_grad_w, kernel_w, neighbor
 from .correction import pressure_gradient
 from .predictor import velocity_gradient
 
@@ -19,8 +21,8 @@ def compute_shift(
     x: wp.array(dtype=wp.vec2),
     v: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
     corr: wp.array(dtype=wp.mat22),
-    normal: wp.array(dtype=wp.vec2),
     row_type: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
@@ -30,21 +32,37 @@ def compute_shift(
     dv: wp.array(dtype=wp.vec2),
     dp: wp.array(dtype=float),
 ):
-    """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa]."""
+    """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa].
+
+    Dry boundary particles (p <= 0: above the free surface) count as air here, so that the wall
+    above a contact line does not tilt the surface normal. Free-surface particles keep only the
+    tangential part of their shift; particles beside them (the surface band) lose any outward part.
+    """
     i = wp.tid()
     x_i = x[i]
     s = wp.vec2(0.0, 0.0)
+    grad_sum = wp.vec2(0.0, 0.0)
+    near_surface = int(0)
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
+        if kind[j] == FLUID:
+            if row_type[j] != ROW_UNKNOWN:
+                near_surface = 1
+        elif p[j] <= 0.0:
+            continue
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
             s += (params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
+            grad_sum += params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
     d = params.shift_eps * s
     free_surface = row_type[i] != ROW_UNKNOWN
-    if free_surface:
-        n = normal[i]
-        d = d - wp.dot(d, n) * n
+    g = wp.length(grad_sum)
+    if (free_surface or near_surface != 0) and g > 1.0e-6 / params.dx:
+        n = -grad_sum / g  # outward normal
+        d_n = wp.dot(d, n)
+        if free_surface or d_n > 0.0:
+            d = d - d_n * n
     m = wp.length(d)
     if m > params.max_shift:
         d = d * (params.max_shift / m)

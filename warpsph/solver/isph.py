@@ -20,8 +20,7 @@ from .pressure import PRESSURE_SOLVERS, PPESystem
 class ISPHSolver:
     """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
 
-    Scratch (device arrays): ``corr`` B_i, (n_fluid,) mat22; ``div_r`` (n_fluid,); ``normal``
-    (n_fluid,) vec2; ``row_type`` (n_fluid,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
+    Scratch (device arrays): ``corr`` B_i, (n_fluid,) mat22; ``div_r`` (n_fluid,); ``row_type`` (n_fluid,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
     (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any frame force on
     the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18.
     """
@@ -40,7 +39,6 @@ class ISPHSolver:
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
         self.corr = wp.zeros(nf, dtype=wp.mat22, device=d)
         self.div_r = wp.zeros(nf, dtype=float, device=d)
-        self.normal = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.row_type = wp.zeros(nf, dtype=wp.int32, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
@@ -66,10 +64,15 @@ class ISPHSolver:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
 
     # -- stages, in the order of the step ----------------------------------------------------
-    def find_neighbors(self, s: State):
+    def build_grid(self, s: State):
+        """Hash grid of all particles at the positions of s (cell width = support radius)."""
         m = self.model
         self._launch(neighbors.copy_to_grid_points, m.n, [s.x], [self.x3])
         self.grid.build(self.x3, m.h)
+
+    def find_neighbors(self, s: State):
+        m = self.model
+        self.build_grid(s)
         self._launch(
             neighbors.find_neighbors,
             m.n_rows,
@@ -83,7 +86,7 @@ class ISPHSolver:
             geometry.compute_geometry,
             m.n_fluid,
             [s.x, self.nbr, self.nbr_count, m.params],
-            [self.corr, self.div_r, self.normal, self.row_type],
+            [self.corr, self.div_r, self.row_type],
         )
 
     def shift_particles(self, s: State):
@@ -91,7 +94,7 @@ class ISPHSolver:
         self._launch(
             shifting.compute_shift,
             m.n_fluid,
-            [s.x, s.v, s.p, self.corr, self.normal, self.row_type, self.nbr, self.nbr_count, m.params],
+            [s.x, s.v, s.p, m.kind, self.corr, self.row_type, self.nbr, self.nbr_count, m.params],
             [self.dr, self.dv, self.dp],
         )
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])

@@ -1,0 +1,74 @@
+"""Command line: ``warpsph run CASE.toml [--device cpu|cuda] [--out DIR] [--set KEY=VALUE ...] [--quiet]``
+and ``warpsph check CASE.toml``.
+
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the run became unstable
+(diagnosis on stderr and in summary.json; outputs so far are kept), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .config import CaseError, load_case
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's usage errors are bad input too
+        print(f"warpsph: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="warpsph", description="ISPH liquid sloshing on NVIDIA Warp")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run a case")
+    run.add_argument("case", help="case file (TOML)")
+    run.add_argument("--device", choices=["cpu", "cuda"], default=None, help="default: cuda if present")
+    run.add_argument("--out", default=None, help="output directory (default: runs/<case name>)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                     help="override a case value by its dotted key, e.g. particles.spacing=0.01")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    chk = sub.add_parser("check", help="validate a case and print its particle counts and time-step limits")
+    chk.add_argument("case")
+    chk.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    return p
+
+
+def _device(name):
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.init()
+    if name == "cuda" and not wp.is_cuda_available():
+        raise CaseError("--device = cuda: no CUDA device is available here")
+    return name
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        case = load_case(args.case, args.overrides)
+        if args.command == "check":
+            return _check(case, args.case)
+        device = _device(args.device)
+        from .runner import Run
+
+        name = case.name or os.path.splitext(os.path.basename(args.case))[0]
+        out = args.out or os.path.join("runs", name)
+        return Run(case, out, device=device, quiet=args.quiet, source=args.case).execute()
+    except CaseError as err:
+        print(f"warpsph: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _check(case, path) -> int:
+    from .builder import build_particles
+
+    ps = build_particles(case)
+    print(f"{path}: valid")
+    print(f"particles: {ps.n_fluid} fluid, {ps.n_wall} wall, {ps.n_dummy} dummy ({ps.dummy_rows} dummy rows)")
+    return EXIT_OK

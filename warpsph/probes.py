@@ -1,0 +1,69 @@
+"""Probes declared in the case file, evaluated on the device at output times.
+
+Kinds: ``pressure`` (gauge pressure [Pa] at a point fixed to the tank, NaN with no fluid near it),
+``wave_gauge`` (free-surface height [m] on a vertical line at x, NaN where the line is dry) and
+``front`` (the leading edge [m]: largest x reached by fluid, or smallest for ``direction = "-x"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .kernels import probes as kp
+
+UNITS = {"pressure": "Pa", "wave_gauge": "m", "front": "m"}
+
+
+def probe_kind(probe) -> str:
+    """The ``kind`` of a probe from the case file (msgspec keeps the tag on the class)."""
+    return type(probe).__struct_config__.tag
+
+
+class ProbeSet:
+    """All probes of a case; ``sample(state, grid)`` returns one float per probe, in case order."""
+
+    def __init__(self, model, probes):
+        self.model = model
+        self.probes = list(probes)
+        self.names = [p.name for p in self.probes]
+        self.units = [UNITS[probe_kind(p)] for p in self.probes]
+        d = model.device
+        self._pressure = [k for k, p in enumerate(self.probes) if probe_kind(p) == "pressure"]
+        self._gauges = [k for k, p in enumerate(self.probes) if probe_kind(p) == "wave_gauge"]
+        self._fronts = [k for k, p in enumerate(self.probes) if probe_kind(p) == "front"]
+        pts = np.array([self.probes[k].position for k in self._pressure], dtype=np.float32).reshape(-1, 2)
+        self.probe_x = wp.array(pts, dtype=wp.vec2, device=d)
+        self.p_values = wp.zeros(len(self._pressure), dtype=float, device=d)
+        gx = np.array([self.probes[k].x for k in self._gauges], dtype=np.float32)
+        self.gauge_x = wp.array(gx, dtype=float, device=d)
+        self.heights = wp.zeros((len(self._gauges), 1), dtype=float, device=d)
+        self.front = wp.zeros(1, dtype=float, device=d)
+
+    def sample(self, state, grid, offset=(0.0, 0.0)) -> list[float]:
+        """Probe values now (a host read). grid: the solver's hash grid, built at this state's positions.
+
+        offset: tank displacement [m] from its rest position (tank-frame probes move with it).
+        """
+        m, d = self.model, self.model.device
+        off = wp.vec2(*offset)
+        out = [float("nan")] * len(self.probes)
+        if self._pressure:
+            wp.launch(kp.sample_pressure, dim=len(self._pressure),
+                      inputs=[grid.id, state.x, state.p, self.probe_x, off, m.params],
+                      outputs=[self.p_values], device=d)
+            for k, val in zip(self._pressure, self.p_values.numpy()):
+                out[k] = float(val)
+        if self._gauges:
+            self.heights.fill_(-np.inf)
+            wp.launch(kp.sample_surface_height, dim=(m.n_fluid, len(self._gauges)),
+                      inputs=[state.x, self.gauge_x, off, m.params], outputs=[self.heights], device=d)
+            for k, val in zip(self._gauges, self.heights.numpy()[:, 0]):
+                out[k] = float(val) if np.isfinite(val) else float("nan")
+        for k in self._fronts:
+            sign = -1.0 if self.probes[k].direction == "-x" else 1.0
+            self.front.fill_(-np.inf)
+            wp.launch(kp.sample_front, dim=m.n_fluid, inputs=[state.x, off, sign, m.params],
+                      outputs=[self.front], device=d)
+            out[k] = sign * float(self.front.numpy()[0])
+        return out

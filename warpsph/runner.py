@@ -1,0 +1,276 @@
+"""Simulation: a case built on a device, stepped to its end with outputs, guards and progress.
+
+The step loop runs in chunks of at most ``CHUNK`` steps of one time step each; between chunks the
+runner reads a few reduced numbers (max speed, non-finite and escaped particles): the only host
+reads of the loop. The time step of a chunk comes from the CFL, force and viscous limits, and
+chunks end exactly on output times.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+from . import __version__
+from .builder import build_particles
+from .config import Case, dump_toml, effective_max_speed, effective_snapshot_interval
+from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
+from .model import Model
+from .probes import ProbeSet
+from .solver import ISPHSolver
+
+CHUNK = 10  # steps between host reads
+
+
+class Unstable(Exception):
+    """A guard stopped the run; str() is the diagnosis."""
+
+
+class Simulation:
+    """The Python API behind the CLI, the viewer and the tests.
+
+    >>> sim = Simulation(load_case("cases/still_tank.toml"), device="cpu")
+    >>> sim.advance(0.1)            # simulate to t = 0.1 s
+    >>> sim.probe_values()          # {name: value}
+    >>> sim.particles()             # host copies: x, v, p, kind, free_surface
+    """
+
+    def __init__(self, case: Case, device: str | None = None):
+        self.case = case
+        self.device = wp.get_device(device or ("cuda" if wp.is_cuda_available() else "cpu"))
+        self.particles_init = build_particles(case)
+        self.model = Model(case, self.particles_init, self.device)
+        self.state = self.model.state()
+        self.solver = ISPHSolver(self.model)
+        self.probes = ProbeSet(self.model, case.probes)
+        self.solver.prepare(self.state)
+        m = self.model
+        self.max_speed_guard = effective_max_speed(case)
+        self.g_mag = math.hypot(*m.gravity)
+        self.max_speed = 0.0
+        self.dt = 0.0
+        self.ppe_iterations: list[int] = []
+        self.unconverged_run = 0
+        self.diagnosis = ""
+
+    # -- time step ---------------------------------------------------------------------------
+    def time_step_limits(self, speed: float | None = None) -> dict:
+        """Time-step limits [s] for a speed [m/s] (default: the last measured max speed)."""
+        c, m = self.case, self.model
+        v = self.max_speed if speed is None else speed
+        v_ref = max(v, 0.1 * math.sqrt(self.g_mag * m.dx), 1e-6)
+        nu = c.fluid_properties.viscosity
+        if c.solver.turbulence == "sps":  # nu_t <= (cs dx)^2 |S| with |S| ~ 2 v / dx
+            nu += (c.solver.smagorinsky_constant**2) * m.dx * 2.0 * v_ref
+        limits = {"cfl": c.time.cfl * m.dx / v_ref, "dt_max": c.time.dt_max}
+        if self.g_mag > 0:
+            limits["force"] = c.time.force_number * math.sqrt(m.dx / self.g_mag)
+        if nu > 0:
+            limits["viscous"] = c.time.viscous_number * m.dx * m.dx / nu
+        return limits
+
+    def _next_dt(self) -> float:
+        # allow for speed growing by |g| dt per step over the coming chunk
+        v = self.max_speed + self.g_mag * CHUNK * self.dt
+        return min(self.time_step_limits(v).values())
+
+    # -- stepping ----------------------------------------------------------------------------
+    def advance(self, t_target: float, on_chunk=None) -> None:
+        """Step until state.t == t_target [s] (to rounding); raises Unstable when a guard trips."""
+        s = self.state
+        while t_target - s.t > 1e-9 * max(1.0, t_target):
+            dt = self._next_dt()
+            remaining = t_target - s.t
+            n = max(1, math.ceil(remaining / dt - 1e-9))
+            last = n <= CHUNK
+            if last:
+                dt = remaining / n
+            else:
+                n = CHUNK
+            self.dt = dt
+            for _ in range(n):
+                self.solver.step(s, dt)
+                self._check_pressure_solve()
+            if last:  # land exactly on the output time
+                s.t = t_target
+            self.check_guards()
+            if on_chunk is not None:
+                on_chunk(self)
+
+    def _check_pressure_solve(self):
+        pr = self.solver.pressure
+        self.ppe_iterations.append(pr.iterations)
+        self.unconverged_run = 0 if pr.converged else self.unconverged_run + 1
+        if self.unconverged_run >= self.case.guards.max_unconverged_steps:
+            self._trip(
+                f"pressure solve did not converge for {self.unconverged_run} steps in a row "
+                f"({self.case.solver.pressure}, tolerance {self.case.solver.tolerance:g}, "
+                f"max_iterations {self.case.solver.max_iterations})"
+            )
+
+    def check_guards(self) -> dict:
+        """Read the reduced fluid statistics and stop the run on a failed guard."""
+        m = self.model
+        st = self.solver.fluid_stats(self.state, margin=m.dx)
+        self.max_speed = st["max_speed"]
+        t = self.state.t
+        if st["nonfinite"]:
+            self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles")
+        if st["max_speed"] > self.max_speed_guard:
+            self._trip(f"max speed {st['max_speed']:.3g} m/s above the guard {self.max_speed_guard:.3g} m/s")
+        allowed = self.case.guards.max_outside_fraction * m.n_fluid
+        if st["outside"] > allowed:
+            self._trip(f"{st['outside']} fluid particles left the tank (allowed {int(allowed)})")
+        if st["neighbor_overflow"]:
+            self._trip(
+                f"particle clustering: {st['neighbor_overflow']} particles had more than "
+                f"{m.params.max_neighbors} neighbours (particles.max_neighbors)"
+            )
+        return st
+
+    def _trip(self, why: str):
+        self.diagnosis = f"t = {self.state.t:.6g} s, step {self.state.step}: {why}"
+        raise Unstable(self.diagnosis)
+
+    # -- reading the state (host copies) ------------------------------------------------------
+    def probe_values(self) -> dict:
+        """{probe name: value} now (SI units: Pa, m)."""
+        self.solver.build_grid(self.state)
+        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver.grid)))
+
+    def particles(self) -> dict:
+        """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
+        d = self.state.numpy()
+        fs = np.zeros(self.model.n, dtype=np.uint8)
+        fs[: self.model.n_fluid] = self.solver.free_surface_flags() != 0
+        d["kind"] = self.model.kind_host
+        d["free_surface"] = fs
+        return d
+
+    def ppe_stats(self) -> dict:
+        it = self.ppe_iterations
+        return {
+            "ppe_iterations_mean": float(np.mean(it)) if it else 0.0,
+            "ppe_iterations_max": int(np.max(it)) if it else 0,
+        }
+
+
+class Run:
+    """A simulation writing its outputs to a directory: probes.csv, snapshots (VTU + PVD),
+    case.resolved.toml and summary.json. ``execute()`` returns the CLI exit code (0 or 3)."""
+
+    def __init__(self, case: Case, out_dir: str, device: str | None = None, quiet: bool = False,
+                 source: str = ""):
+        self.case = case
+        self.out_dir = out_dir
+        self.quiet = quiet
+        self.source = source
+        os.makedirs(out_dir, exist_ok=True)
+        self.sim = Simulation(case, device)
+        self._last_progress = 0.0
+        self._t_start = 0.0
+
+    def _log(self, msg: str):
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    def _progress(self, sim: Simulation):
+        now = time.perf_counter()
+        if self.quiet or now - self._last_progress < 2.0:
+            return
+        self._last_progress = now
+        s, end = sim.state, self.case.time.end
+        elapsed = now - self._t_start
+        rate = s.step / max(elapsed, 1e-9)
+        eta = elapsed * (end - s.t) / max(s.t, 1e-12)
+        it = sim.ppe_iterations[-CHUNK:]
+        self._log(
+            f"t = {s.t:8.4f} / {end:g} s  step {s.step:7d}  {rate:7.1f} steps/s  dt = {sim.dt:.2e} s  "
+            f"PPE it {np.mean(it) if it else 0:5.1f}  max|v| {sim.max_speed:.3f} m/s  "
+            f"ETA {time.strftime('%H:%M:%S', time.gmtime(max(eta, 0)))}"
+        )
+
+    def _snapshot(self, series: SnapshotSeries, index: int):
+        d = self.sim.particles()
+        nf = self.sim.model.n_fluid
+        fields = {"velocity": d["v"], "pressure": d["p"], "kind": d["kind"], "free_surface": d["free_surface"]}
+        series.write(index, self.sim.state.t, d["x"][:nf], {k: v[:nf] for k, v in fields.items()}, part_name="fluid")
+        if self.case.output.walls:
+            series.write(index, self.sim.state.t, d["x"][nf:], {k: v[nf:] for k, v in fields.items()},
+                         part_name="walls")
+
+    def execute(self) -> int:
+        c, sim = self.case, self.sim
+        m = sim.model
+        with open(os.path.join(self.out_dir, "case.resolved.toml"), "w") as f:
+            f.write(dump_toml(c))
+        limits = sim.time_step_limits(0.0)
+        self._log(
+            f"warpsph {__version__} on {sim.device} ({sim.device.name}): {m.n_fluid} fluid, {m.n_wall} wall, "
+            f"{m.n_dummy} dummy particles ({m.dummy_rows} dummy rows), dx = {m.dx:g} m, h = {m.h:g} m"
+        )
+        self._log("time-step limits at rest: " + ", ".join(f"{k} {v:.3g} s" for k, v in limits.items()))
+        writer = ProbeWriter(os.path.join(self.out_dir, "probes.csv"), sim.probes.names, sim.probes.units)
+        series = SnapshotSeries(self.out_dir) if c.output.snapshots else None
+        snap_dt = effective_snapshot_interval(c)
+        status, code = "completed", 0
+        self._t_start = time.perf_counter()
+        n_out = max(1, round(c.time.end / c.time.output_interval))
+        snap_index, next_snap = 0, 0.0
+        try:
+            for k in range(n_out + 1):
+                t_out = min(c.time.end, k * c.time.output_interval)
+                sim.advance(t_out, on_chunk=self._progress)
+                writer.write(sim.state.t, list(sim.probe_values().values()))
+                if series is not None and sim.state.t >= next_snap - 1e-9:
+                    self._snapshot(series, snap_index)
+                    snap_index += 1
+                    next_snap += snap_dt
+        except Unstable as err:
+            status, code = "unstable", 3
+            self._log(f"warpsph: run stopped: {err}")
+            self._dump()
+        except KeyboardInterrupt:
+            status, code = "interrupted", 130
+            self._log("warpsph: interrupted")
+        finally:
+            writer.close()
+            self._summary(status)
+        return code
+
+    def _dump(self):
+        """State of a failed run, for inspection: dump.npz (NaN kept as they are)."""
+        d = self.sim.particles()
+        np.savez(os.path.join(self.out_dir, "dump.npz"), t=self.sim.state.t, step=self.sim.state.step, **d)
+
+    def _summary(self, status: str):
+        sim, m = self.sim, self.sim.model
+        wall = time.perf_counter() - self._t_start
+        summary = {
+            "case": self.case.name,
+            "source": self.source,
+            "status": status,
+            "diagnosis": sim.diagnosis,
+            "device": str(sim.device),
+            "device_name": sim.device.name,
+            "particles": {"fluid": m.n_fluid, "wall": m.n_wall, "dummy": m.n_dummy},
+            "steps": sim.state.step,
+            "sim_time": sim.state.t,
+            "wall_time_s": wall,
+            "steps_per_second": sim.state.step / max(wall, 1e-9),
+            "wall_s_per_sim_s": wall / max(sim.state.t, 1e-12),
+            **sim.ppe_stats(),
+            "pressure_solver": self.case.solver.pressure,
+            "tolerance": self.case.solver.tolerance,
+            "time_step_limits_at_rest": sim.time_step_limits(0.0),
+            "warpsph_version": __version__,
+            "warp_version": wp.__version__,
+        }
+        write_json_atomic(os.path.join(self.out_dir, "summary.json"), summary)
+        json.dumps(summary)
