@@ -41,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
 def _device(name):
     import warp as wp
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_ERROR  # no greeting or module-load lines in our output
     wp.init()
     if name == "cuda" and not wp.is_cuda_available():
         raise CaseError("--device = cuda: no CUDA device is available here")

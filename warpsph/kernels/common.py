@@ -14,9 +14,10 @@ FLUID = wp.constant(0)
 WALL = wp.constant(1)
 DUMMY = wp.constant(2)
 
-# Pressure-equation row types (per fluid particle)
-ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE
+# Pressure-equation row types (per fluid or wall particle)
+ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE (inner fluid, wetted wall)
 ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: a free-surface particle
+ROW_KNOWN = wp.constant(2)  # a dry wall particle (above the free surface): p extrapolated from the fluid
 
 
 @wp.struct
@@ -35,6 +36,7 @@ class SPHParams:
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
+    wet_pressure: float  # a wall particle is wetted (a PPE unknown) above this pressure [Pa]
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle

@@ -1,14 +1,16 @@
-"""Per-particle geometry of the neighbourhood: Bonet-Lok correction tensor, div r, free surface.
+"""Per-particle geometry of the neighbourhood: Bonet-Lok correction tensor, div r, PPE row types.
 
 One pass computes ``M_i = sum_j V_j x_ij (x) grad_w_ij`` (uncorrected). Then
 ``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support) and ``div r_i = -trace(M_i)``,
 which is div r with the UNcorrected gradient: with B applied it would be identically 2 and detect
-nothing.
+nothing. A wall particle is a PPE unknown when wetted (its pressure, last solved or extrapolated,
+above ``wet_pressure``, half a spacing of hydrostatic head); a dry one, above the free surface,
+takes the fluid's pressure field extended linearly (``boundary.extrapolate_wall_pressure``).
 """
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, ROW_ZERO, SPHParams, kernel_grad_w, neighbor
+from .common import ROW_KNOWN, ROW_UNKNOWN, ROW_ZERO, SPHParams, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -16,6 +18,7 @@ wp.set_module_options({"enable_backward": False})
 @wp.kernel
 def compute_geometry(
     x: wp.array(dtype=wp.vec2),
+    p: wp.array(dtype=float),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     params: SPHParams,
@@ -24,10 +27,10 @@ def compute_geometry(
     div_r: wp.array(dtype=float),
     row_type: wp.array(dtype=wp.int32),
 ):
-    """For fluid particles (i < n_fluid).
+    """For fluid and wall particles (i < n_rows).
 
-    corr: B_i [-], shape (n_fluid,); div_r [-];
-    row_type: ROW_ZERO for free-surface particles (p = 0), else ROW_UNKNOWN.
+    corr: B_i [-], shape (n_rows,); div_r [-], shape (n_rows,);
+    row_type: fluid ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN; wall ROW_KNOWN (dry) or ROW_UNKNOWN.
     """
     i = wp.tid()
     x_i = x[i]
@@ -48,6 +51,9 @@ def compute_geometry(
         b = -wp.inverse(m)
     corr[i] = b
     rt = ROW_UNKNOWN
-    if div < params.fs_threshold:
-        rt = ROW_ZERO
+    if i < params.n_fluid:
+        if div < params.fs_threshold:
+            rt = ROW_ZERO
+    elif p[i] <= params.wet_pressure:
+        rt = ROW_KNOWN
     row_type[i] = rt

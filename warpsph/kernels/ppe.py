@@ -1,12 +1,14 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-For each fluid particle i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
-``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``.
+The unknowns are the pressures of the inner fluid particles and of the wetted wall particles. For
+each such row i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
+``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``
+(wall rows use the wall's V*, which carries the Neumann condition: ``boundary.py``).
 ``B`` is ``B_i`` (the paper's form, not symmetric: Jacobi) or ``(B_i + B_j)/2`` (symmetric
 positive-definite: the form CG needs). Known pressures leave the unknowns: free-surface rows are
-identity rows with ``p = 0``; wall and dummy particles carry the pressure set after the last solve
-(the Neumann condition of Eq. 18 evaluated at step n, as the paper writes it), so their
-``a_ij p_j`` moves to the right-hand side.
+identity rows with ``p = 0``, dry-wall rows identity rows keeping their extrapolated value, and the
+dummies carry the pressure of Eq. 18 set after the last solve (the wall pressure at step n, as the
+paper writes it); their ``a_ij p_j`` moves to the right-hand side.
 
 Linear consistency: with a truncated support (rows under the free surface) ``A`` does not vanish
 on a linear field, ``A p_lin = c_i . grad p`` with ``c_i = sum_j a_ij x_ij``, and the solution
@@ -14,12 +16,12 @@ sags below hydrostatics; the surface then sinks. The right-hand side therefore c
 ``c_i . <grad p>_i`` of the warm-start pressure, a lagged correction that keeps ``A`` symmetric
 and makes hydrostatics an exact discrete solution.
 
-Storage: ``diag`` (n_fluid,) and ``offdiag`` (n_fluid * max_neighbors,) aligned with the neighbour list.
+Storage: ``diag`` (n_rows,) and ``offdiag`` (n_rows * max_neighbors,) aligned with the neighbour list.
 """
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
+from .common import ROW_KNOWN, ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -41,13 +43,15 @@ def assemble_ppe(
     rhs: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
 ):
-    """Weights, right-hand side [Pa/m^2] and div V* [1/s] of every fluid row (i < n_fluid)."""
+    """Weights, right-hand side [Pa/m^2] and div V* [1/s] of every row (fluid and wall, i < n_rows)."""
     i = wp.tid()
     cap = params.max_neighbors
     n = nbr_count[i]
     if row_type[i] != ROW_UNKNOWN:
         diag[i] = 1.0
         rhs[i] = 0.0
+        if row_type[i] == ROW_KNOWN:
+            rhs[i] = p[i]
         div_v[i] = 0.0
         for k in range(n):
             offdiag[i * cap + k] = 0.0
@@ -71,16 +75,18 @@ def assemble_ppe(
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
             grad_p += (params.vol * (p[j] - p_i)) * grad_w_ij
             e_ij = x_ij / r_ij
-            if params.symmetric_laplacian != 0 and j < params.n_fluid:
+            if params.symmetric_laplacian != 0 and j < params.n_rows:
                 grad_w_ij = 0.5 * (b_i + corr[j]) * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
         d += a_ij
         c_i += a_ij * x_ij
         o = float(0.0)
-        if j >= params.n_fluid:
-            known += a_ij * p[j]
+        if j >= params.n_rows:
+            known += a_ij * p[j]  # dummy
         elif row_type[j] == ROW_UNKNOWN:
             o = a_ij
+        else:
+            known += a_ij * p[j]  # free surface (0) or dry wall
         offdiag[i * cap + k] = o
     diag[i] = d
     div_v[i] = div

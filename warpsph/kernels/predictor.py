@@ -84,7 +84,7 @@ def predict_velocity(
             grad_w_ij = b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             e_ij = x_ij / r_ij
             nu_ij = params.nu
-            if j < params.n_rows:
+            if j < params.n_fluid:
                 nu_ij += 0.5 * (nu_t[i] + nu_t[j])
             else:
                 nu_ij += nu_t[i]

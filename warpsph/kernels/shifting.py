@@ -34,7 +34,7 @@ def compute_shift(
 ):
     """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa].
 
-    Dry boundary particles (p <= 0: above the free surface) count as air here, so that the wall
+    Dry boundary particles (p below wet_pressure: above the free surface) count as air here, so that the wall
     above a contact line does not tilt the surface normal. Free-surface particles keep only the
     tangential part of their shift; particles beside them (the surface band) lose any outward part.
     """
@@ -48,7 +48,7 @@ def compute_shift(
         if kind[j] == FLUID:
             if row_type[j] != ROW_UNKNOWN:
                 near_surface = 1
-        elif p[j] <= 0.0:
+        elif p[j] <= params.wet_pressure:
             continue
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)

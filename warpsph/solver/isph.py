@@ -20,7 +20,7 @@ from .pressure import PRESSURE_SOLVERS, PPESystem
 class ISPHSolver:
     """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
 
-    Scratch (device arrays): ``corr`` B_i, (n_fluid,) mat22; ``div_r`` (n_fluid,); ``row_type`` (n_fluid,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
+    Scratch (device arrays): ``corr`` B_i, (n_rows,) mat22; ``div_r`` (n_rows,); ``row_type`` (n_rows,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
     (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any frame force on
     the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18.
     """
@@ -37,9 +37,9 @@ class ISPHSolver:
         self.nbr = wp.zeros(rows * cap, dtype=wp.int32, device=d)
         self.nbr_count = wp.zeros(rows, dtype=wp.int32, device=d)
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
-        self.corr = wp.zeros(nf, dtype=wp.mat22, device=d)
-        self.div_r = wp.zeros(nf, dtype=float, device=d)
-        self.row_type = wp.zeros(nf, dtype=wp.int32, device=d)
+        self.corr = wp.zeros(rows, dtype=wp.mat22, device=d)
+        self.div_r = wp.zeros(rows, dtype=float, device=d)
+        self.row_type = wp.zeros(rows, dtype=wp.int32, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
         self.x_new = wp.zeros(nf, dtype=wp.vec2, device=d)
@@ -51,7 +51,7 @@ class ISPHSolver:
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
-        self.system = PPESystem(nf, cap, self.nbr, self.nbr_count, d)
+        self.system = PPESystem(rows, cap, self.nbr, self.nbr_count, d)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega
         )
@@ -84,8 +84,8 @@ class ISPHSolver:
         m = self.model
         self._launch(
             geometry.compute_geometry,
-            m.n_fluid,
-            [s.x, self.nbr, self.nbr_count, m.params],
+            m.n_rows,
+            [s.x, s.p, self.nbr, self.nbr_count, m.params],
             [self.corr, self.div_r, self.row_type],
         )
 
@@ -120,15 +120,15 @@ class ISPHSolver:
     def solve_pressure(self, s: State):
         m = self.model
         sy = self.system
-        p_fluid = self._fluid_pressure(s)
-        self._launch(boundary.zero_free_surface_pressure, m.n_fluid, [self.row_type], [p_fluid])
+        p_rows = self._row_pressure(s)
+        self._launch(boundary.zero_free_surface_pressure, m.n_fluid, [self.row_type], [p_rows])
         self._launch(
             ppe.assemble_ppe,
-            m.n_fluid,
+            m.n_rows,
             [s.x, self.v_star, s.p, self.row_type, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
             [sy.diag, sy.offdiag, sy.rhs, sy.div_v],
         )
-        self.pressure.solve(p_fluid)
+        self.pressure.solve(p_rows)
 
     def correct(self, s: State):
         m = self.model
@@ -140,12 +140,12 @@ class ISPHSolver:
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
-    def update_boundary_pressure(self, s: State):
+    def update_boundary_pressure(self, s: State, all_walls: bool = False):
         m = self.model
         self._launch(
             boundary.extrapolate_wall_pressure,
             m.n_wall,
-            [s.x, m.kind, self.nbr, self.nbr_count, self.wall_force, m.params],
+            [s.x, m.kind, self.row_type, self.nbr, self.nbr_count, self.wall_force, int(all_walls), m.params],
             [s.p],
         )
         self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
@@ -167,12 +167,12 @@ class ISPHSolver:
     def prepare(self, s: State) -> None:
         """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
         self.find_neighbors(s)
+        self.update_boundary_pressure(s, all_walls=True)
         self.compute_geometry(s)
-        self.update_boundary_pressure(s)
 
-    def _fluid_pressure(self, s: State):
+    def _row_pressure(self, s: State):
         if self._views is None or self._views[0] is not s.p:
-            self._views = (s.p, s.p[: self.model.n_fluid])
+            self._views = (s.p, s.p[: self.model.n_rows])
         return self._views[1]
 
     # -- diagnostics (host reads: between steps only) -----------------------------------------
@@ -194,4 +194,4 @@ class ISPHSolver:
 
     def free_surface_flags(self) -> np.ndarray:
         """Host copy of the fluid's free-surface flags (1 = free surface) from the last geometry pass."""
-        return self.row_type.numpy()
+        return self.row_type.numpy()[: self.model.n_fluid]
