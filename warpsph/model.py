@@ -41,6 +41,7 @@ class Model:
         params: SPHParams passed to every kernel.
         kind: particle kind (FLUID 0, WALL 1, DUMMY 2), shape (n,), int32.
         dummy_wall: wall particle of each dummy, shape (n_dummy,), int32.
+        wall_dummy_start, wall_dummies: each wall particle's dummies (CSR), int32.
         gravity: (gx, gy) [m/s^2].
     """
 
@@ -62,6 +63,8 @@ class Model:
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)
         self.kind_host = particles.kind
         self.dummy_wall = wp.array(particles.dummy_wall, dtype=wp.int32, device=self.device)
+        self.wall_dummy_start = wp.array(particles.wall_dummy_start, dtype=wp.int32, device=self.device)
+        self.wall_dummies = wp.array(particles.wall_dummies, dtype=wp.int32, device=self.device)
         self._initial = particles
 
         s = case.solver

@@ -27,9 +27,9 @@ def compute_geometry(
     div_r: wp.array(dtype=float),
     row_type: wp.array(dtype=wp.int32),
 ):
-    """For fluid and wall particles (i < n_rows).
+    """For all particles (dummies too: their pair terms enter the pressure equation).
 
-    corr: B_i [-], shape (n_rows,); div_r [-], shape (n_rows,);
+    corr: B_i [-], shape (n,); div_r [-], shape (n,);
     row_type: fluid ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN; wall ROW_KNOWN (dry) or ROW_UNKNOWN.
     """
     i = wp.tid()
@@ -56,4 +56,5 @@ def compute_geometry(
             rt = ROW_ZERO
     elif p[i] <= params.wet_pressure:
         rt = ROW_KNOWN
-    row_type[i] = rt
+    if i < params.n_rows:
+        row_type[i] = rt

@@ -1,67 +1,99 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-The unknowns are the pressures of the inner fluid particles and of the wetted wall particles. For
-each such row i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
-``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``
-(wall rows use the wall's V*, which carries the Neumann condition: ``boundary.py``).
-``B`` is ``B_i`` (the paper's form, not symmetric: Jacobi) or ``(B_i + B_j)/2`` (symmetric
-positive-definite: the form CG needs). Known pressures leave the unknowns: free-surface rows are
-identity rows with ``p = 0``, dry-wall rows identity rows keeping their extrapolated value, and the
-dummies carry the pressure of Eq. 18 set after the last solve (the wall pressure at step n, as the
-paper writes it); their ``a_ij p_j`` moves to the right-hand side.
+Unknowns: the pressures of the inner fluid particles and of the wetted wall particles (the PPE
+"rows"). Free-surface particles are Dirichlet (p = 0); dry wall particles (above the free surface)
+keep the value extrapolated from the fluid. A dummy particle is tied to its wall particle by the
+Neumann condition of Eq. 18, ``p_d = p_w + o_d`` with ``o_d = rho (g - a_wall).(x_d - x_w)``,
+imposed implicitly: ``p_d`` is replaced by ``p_w + o_d`` everywhere.
 
-Linear consistency: with a truncated support (rows under the free surface) ``A`` does not vanish
-on a linear field, ``A p_lin = c_i . grad p`` with ``c_i = sum_j a_ij x_ij``, and the solution
-sags below hydrostatics; the surface then sinks. The right-hand side therefore carries
-``c_i . <grad p>_i`` of the warm-start pressure, a lagged correction that keeps ``A`` symmetric
-and makes hydrostatics an exact discrete solution.
+For every particle i the pair terms are ``a_ij (p_i - p_j)`` with
+``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0``; ``B`` is ``B_i`` (the paper's form, not symmetric:
+Jacobi) or ``(B_i + B_j)/2`` (symmetric: the form CG needs). The equation of a wall row is its own
+equation plus those of its dummies: the discrete Poisson equation over the wall's strip of solid.
+This is the stationarity condition of ``sum_pairs a_ij (p_i - p_j)^2 / 2 - sum b_i p_i`` with the
+constraint substituted, so the symmetric form stays symmetric positive-definite, and the wall
+pressure, not lagged, follows the fluid within the same solve.
 
-Storage: ``diag`` (n_rows,) and ``offdiag`` (n_rows * max_neighbors,) aligned with the neighbour list.
+Linear consistency: with a truncated support (under a free surface, the outer dummy row) the pair
+sum does not vanish on a linear field, ``sum_j a_ij (p_i - p_j) = c_i . grad p`` with
+``c_i = sum_j a_ij x_ij``, and hydrostatics would sag. Each particle's right-hand side therefore
+carries ``c_i . <grad p>_i`` of the warm-start pressure (a lagged correction that keeps ``A``
+symmetric and makes hydrostatics an exact discrete solution).
+
+Storage, per particle (all n) and per neighbour slot: ``weight`` a_ij of an unknown coupling (0
+otherwise) and ``column`` (the row that carries j's pressure); per particle ``pdiag`` and ``prhs``,
+summed into their row by the matvec.
 """
 
 import warp as wp
 
-from .common import ROW_KNOWN, ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.func
+def row_of(j: int, dummy_wall: wp.array(dtype=wp.int32), params: SPHParams):
+    """The PPE row that carries particle j's pressure (its own, or its wall particle's)."""
+    if j >= params.n_rows:
+        return dummy_wall[j - params.n_rows]
+    return j
+
+
+@wp.func
+def neumann_offset(
+    j: int, x: wp.array(dtype=wp.vec2), dummy_wall: wp.array(dtype=wp.int32), f: wp.vec2, params: SPHParams
+):
+    """o_j [Pa]: p_j = p_row(j) + o_j (zero for fluid and wall particles)."""
+    if j >= params.n_rows:
+        return params.rho * wp.dot(f, x[j] - x[dummy_wall[j - params.n_rows]])
+    return 0.0
+
+
 @wp.kernel
-def assemble_ppe(
+def assemble_pairs(
     x: wp.array(dtype=wp.vec2),
     v_star: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
+    wall_force: wp.array(dtype=wp.vec2),
     dt: wp.array(dtype=float),
     params: SPHParams,
     # outputs
-    diag: wp.array(dtype=float),
-    offdiag: wp.array(dtype=float),
-    rhs: wp.array(dtype=float),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
+    pdiag: wp.array(dtype=float),
+    prhs: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
 ):
-    """Weights, right-hand side [Pa/m^2] and div V* [1/s] of every row (fluid and wall, i < n_rows)."""
+    """Pair weights and the particle's share of its row's diagonal and right-hand side [Pa/m^2].
+
+    Launch over all particles. Particles whose row is not an unknown contribute nothing.
+    """
     i = wp.tid()
     cap = params.max_neighbors
     n = nbr_count[i]
-    if row_type[i] != ROW_UNKNOWN:
-        diag[i] = 1.0
-        rhs[i] = 0.0
-        if row_type[i] == ROW_KNOWN:
-            rhs[i] = p[i]
-        div_v[i] = 0.0
+    r_i = row_of(i, dummy_wall, params)
+    if row_type[r_i] != ROW_UNKNOWN:
         for k in range(n):
-            offdiag[i * cap + k] = 0.0
+            weight[i * cap + k] = 0.0
+        pdiag[i] = 0.0
+        prhs[i] = 0.0
+        div_v[i] = 0.0
         return
+    f = wall_force[0]
     x_i = x[i]
     v_i = v_star[i]
     p_i = p[i]
     b_i = corr[i]
+    o_i = neumann_offset(i, x, dummy_wall, f, params)
     d = float(0.0)
-    known = float(0.0)
+    rhs = float(0.0)
     div = float(0.0)
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
     grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the warm-start pressure
@@ -69,37 +101,116 @@ def assemble_ppe(
         j = neighbor(nbr, i, k, cap)
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
-        a_ij = float(0.0)
+        w = float(0.0)
+        col = int(-1)
         if r_ij < params.h and r_ij > 0.0:
-            grad_w_ij = b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
             grad_p += (params.vol * (p[j] - p_i)) * grad_w_ij
+            if params.symmetric_laplacian != 0:
+                grad_w_ij = 0.5 * (b_i + corr[j]) * grad_w
             e_ij = x_ij / r_ij
-            if params.symmetric_laplacian != 0 and j < params.n_rows:
-                grad_w_ij = 0.5 * (b_i + corr[j]) * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
-        d += a_ij
-        c_i += a_ij * x_ij
-        o = float(0.0)
-        if j >= params.n_rows:
-            known += a_ij * p[j]  # dummy
-        elif row_type[j] == ROW_UNKNOWN:
-            o = a_ij
-        else:
-            known += a_ij * p[j]  # free surface (0) or dry wall
-        offdiag[i * cap + k] = o
-    diag[i] = d
+            c_i += a_ij * x_ij
+            r_j = row_of(j, dummy_wall, params)
+            o_j = neumann_offset(j, x, dummy_wall, f, params)
+            if r_j == r_i:
+                rhs += a_ij * (o_j - o_i)  # a dummy and its own wall: a constant
+            elif row_type[r_j] == ROW_UNKNOWN:
+                d += a_ij
+                rhs += a_ij * (o_j - o_i)
+                w = a_ij
+                col = r_j
+            else:  # known: free surface (0), dry wall, or a dry wall's dummy
+                d += a_ij
+                rhs += a_ij * (p[r_j] + o_j - o_i)
+        weight[i * cap + k] = w
+        column[i * cap + k] = col
+    pdiag[i] = d
     div_v[i] = div
-    rhs[i] = -params.rho * div / dt[0] + known + wp.dot(c_i, grad_p)
+    prhs[i] = rhs - params.rho * div / dt[0] + wp.dot(c_i, grad_p)
+
+
+@wp.kernel
+def sum_rows(
+    pdiag: wp.array(dtype=float),
+    prhs: wp.array(dtype=float),
+    row_type: wp.array(dtype=wp.int32),
+    p: wp.array(dtype=float),
+    wall_dummy_start: wp.array(dtype=wp.int32),
+    wall_dummies: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    diag: wp.array(dtype=float),
+    rhs: wp.array(dtype=float),
+):
+    """diag and rhs of each row (i < n_rows): its own share plus its dummies'. Known rows: identity."""
+    i = wp.tid()
+    if row_type[i] != ROW_UNKNOWN:
+        diag[i] = 1.0
+        rhs[i] = p[i]  # 0 at the free surface (set before the solve), the extrapolation on a dry wall
+        return
+    d = pdiag[i]
+    b = prhs[i]
+    if i >= params.n_fluid:
+        w = i - params.n_fluid
+        for q in range(wall_dummy_start[w], wall_dummy_start[w + 1]):
+            k = wall_dummies[q]
+            d += pdiag[k]
+            b += prhs[k]
+    diag[i] = d
+    rhs[i] = b
+
+
+@wp.func
+def coupling_sum(
+    i: int,
+    x: wp.array(dtype=float),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    cap: int,
+):
+    """sum over the slots of particle i of a_ij x_row(j) (unknown couplings only)."""
+    s = float(0.0)
+    for k in range(nbr_count[i]):
+        w = weight[i * cap + k]
+        if w != 0.0:
+            s += w * x[column[i * cap + k]]
+    return s
+
+
+@wp.func
+def row_coupling(
+    i: int,
+    x: wp.array(dtype=float),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    wall_dummy_start: wp.array(dtype=wp.int32),
+    wall_dummies: wp.array(dtype=wp.int32),
+    params: SPHParams,
+):
+    """Off-diagonal part of row i applied to x: its own slots and, for a wall, its dummies'."""
+    cap = params.max_neighbors
+    s = coupling_sum(i, x, weight, column, nbr_count, cap)
+    if i >= params.n_fluid:
+        w = i - params.n_fluid
+        for q in range(wall_dummy_start[w], wall_dummy_start[w + 1]):
+            s += coupling_sum(wall_dummies[q], x, weight, column, nbr_count, cap)
+    return s
 
 
 @wp.kernel
 def ppe_matvec(
     diag: wp.array(dtype=float),
-    offdiag: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    cap: int,
+    wall_dummy_start: wp.array(dtype=wp.int32),
+    wall_dummies: wp.array(dtype=wp.int32),
+    params: SPHParams,
     x: wp.array(dtype=float),
     y: wp.array(dtype=float),
     alpha: float,
@@ -107,13 +218,9 @@ def ppe_matvec(
     # outputs
     z: wp.array(dtype=float),
 ):
-    """z = alpha A x + beta y (Warp's LinearOperator convention)."""
+    """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_rows."""
     i = wp.tid()
-    s = diag[i] * x[i]
-    for k in range(nbr_count[i]):
-        o = offdiag[i * cap + k]
-        if o != 0.0:
-            s -= o * x[nbr[i * cap + k]]
+    s = diag[i] * x[i] - row_coupling(i, x, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
     r = alpha * s
     if beta != 0.0:
         r += beta * y[i]
@@ -123,24 +230,22 @@ def ppe_matvec(
 @wp.kernel
 def jacobi_sweep(
     diag: wp.array(dtype=float),
-    offdiag: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    cap: int,
     rhs: wp.array(dtype=float),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    wall_dummy_start: wp.array(dtype=wp.int32),
+    wall_dummies: wp.array(dtype=wp.int32),
+    params: SPHParams,
     p_in: wp.array(dtype=float),
     omega: float,
     # outputs
     p_out: wp.array(dtype=float),
     res_sq: wp.array(dtype=float),
 ):
-    """One damped Jacobi sweep p <- (1-w) p + w (b + sum_j o_ij p_j) / d; res_sq[0] += r_i^2 of p_in."""
+    """One damped Jacobi sweep p <- p + w (b - A p) / d; res_sq[0] += (b - A p_in)_i^2."""
     i = wp.tid()
-    s = rhs[i]
-    for k in range(nbr_count[i]):
-        o = offdiag[i * cap + k]
-        if o != 0.0:
-            s += o * p_in[nbr[i * cap + k]]
+    s = rhs[i] + row_coupling(i, p_in, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
     p_i = p_in[i]
     r = s - diag[i] * p_i
     wp.atomic_add(res_sq, 0, r * r)

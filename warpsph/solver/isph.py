@@ -34,11 +34,11 @@ class ISPHSolver:
         self.grid = wp.HashGrid(128, 128, 1, device=d)
         self.grid.reserve(n)
         self.x3 = wp.zeros(n, dtype=wp.vec3, device=d)
-        self.nbr = wp.zeros(rows * cap, dtype=wp.int32, device=d)
-        self.nbr_count = wp.zeros(rows, dtype=wp.int32, device=d)
+        self.nbr = wp.zeros(n * cap, dtype=wp.int32, device=d)
+        self.nbr_count = wp.zeros(n, dtype=wp.int32, device=d)
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
-        self.corr = wp.zeros(rows, dtype=wp.mat22, device=d)
-        self.div_r = wp.zeros(rows, dtype=float, device=d)
+        self.corr = wp.zeros(n, dtype=wp.mat22, device=d)
+        self.div_r = wp.zeros(n, dtype=float, device=d)
         self.row_type = wp.zeros(rows, dtype=wp.int32, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
@@ -51,7 +51,7 @@ class ISPHSolver:
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
-        self.system = PPESystem(rows, cap, self.nbr, self.nbr_count, d)
+        self.system = PPESystem(m, self.nbr, self.nbr_count)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega
         )
@@ -75,7 +75,7 @@ class ISPHSolver:
         self.build_grid(s)
         self._launch(
             neighbors.find_neighbors,
-            m.n_rows,
+            m.n,
             [self.grid.id, self.x3, m.params],
             [self.nbr, self.nbr_count, self.overflow],
         )
@@ -84,7 +84,7 @@ class ISPHSolver:
         m = self.model
         self._launch(
             geometry.compute_geometry,
-            m.n_rows,
+            m.n,
             [s.x, s.p, self.nbr, self.nbr_count, m.params],
             [self.corr, self.div_r, self.row_type],
         )
@@ -123,12 +123,20 @@ class ISPHSolver:
         p_rows = self._row_pressure(s)
         self._launch(boundary.zero_free_surface_pressure, m.n_fluid, [self.row_type], [p_rows])
         self._launch(
-            ppe.assemble_ppe,
+            ppe.assemble_pairs,
+            m.n,
+            [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
+             self.wall_force, self.dt, m.params],
+            [sy.weight, sy.column, sy.pdiag, sy.prhs, sy.div_v],
+        )
+        self._launch(
+            ppe.sum_rows,
             m.n_rows,
-            [s.x, self.v_star, s.p, self.row_type, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
-            [sy.diag, sy.offdiag, sy.rhs, sy.div_v],
+            [sy.pdiag, sy.prhs, self.row_type, s.p, m.wall_dummy_start, m.wall_dummies, m.params],
+            [sy.diag, sy.rhs],
         )
         self.pressure.solve(p_rows)
+        self.update_dummy_pressure(s)
 
     def correct(self, s: State):
         m = self.model
@@ -140,7 +148,12 @@ class ISPHSolver:
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
+    def update_dummy_pressure(self, s: State):
+        m = self.model
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
+
     def update_boundary_pressure(self, s: State, all_walls: bool = False):
+        """Dry walls (or all walls) from the fluid, then every dummy from its wall (Eq. 18)."""
         m = self.model
         self._launch(
             boundary.extrapolate_wall_pressure,
@@ -148,7 +161,7 @@ class ISPHSolver:
             [s.x, m.kind, self.row_type, self.nbr, self.nbr_count, self.wall_force, int(all_walls), m.params],
             [s.p],
         )
-        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
+        self.update_dummy_pressure(s)
 
     def step(self, s: State, dt: float) -> None:
         """Advance s by dt [s] in place. No host synchronisation (CG's residual checks aside)."""

@@ -13,26 +13,35 @@ from ..kernels import ppe
 
 
 class PPESystem:
-    """The assembled PPE of one step: storage shared by the assembly kernel and the solvers.
+    """The assembled PPE of one step: storage shared by the assembly kernels and the solvers.
 
-    diag: A_ii, shape (n_rows,); offdiag: a_ij per neighbour slot, shape (n_rows * max_neighbors,);
-    rhs: b [Pa/m^2], shape (n_rows,); div_v: div V* [1/s], shape (n_rows,).
+    Per particle (n) and slot (n * max_neighbors): ``weight``, ``column``; per particle ``pdiag``,
+    ``prhs`` [Pa/m^2], ``div_v`` [1/s]; per row (n_rows): ``diag`` A_ii and ``rhs`` b [Pa/m^2].
     """
 
-    def __init__(self, n_rows: int, cap: int, nbr, nbr_count, device):
-        self.n_rows, self.cap, self.device = n_rows, cap, device
+    def __init__(self, model, nbr, nbr_count):
+        d, n, cap = model.device, model.n, model.params.max_neighbors
+        self.model, self.device, self.n_rows = model, d, model.n_rows
         self.nbr, self.nbr_count = nbr, nbr_count
-        self.diag = wp.zeros(n_rows, dtype=float, device=device)
-        self.offdiag = wp.zeros(n_rows * cap, dtype=float, device=device)
-        self.rhs = wp.zeros(n_rows, dtype=float, device=device)
-        self.div_v = wp.zeros(n_rows, dtype=float, device=device)
+        self.weight = wp.zeros(n * cap, dtype=float, device=d)
+        self.column = wp.zeros(n * cap, dtype=wp.int32, device=d)
+        self.pdiag = wp.zeros(n, dtype=float, device=d)
+        self.prhs = wp.zeros(n, dtype=float, device=d)
+        self.div_v = wp.zeros(n, dtype=float, device=d)
+        self.diag = wp.zeros(model.n_rows, dtype=float, device=d)
+        self.rhs = wp.zeros(model.n_rows, dtype=float, device=d)
+
+    def structure(self):
+        """The arrays every row operation needs, in kernel argument order."""
+        m = self.model
+        return [self.weight, self.column, self.nbr_count, m.wall_dummy_start, m.wall_dummies, m.params]
 
     def matvec(self, x, y, z, alpha, beta):
         """z = alpha A x + beta y."""
         wp.launch(
             ppe.ppe_matvec,
             dim=self.n_rows,
-            inputs=[self.diag, self.offdiag, self.nbr, self.nbr_count, self.cap, x, y, float(alpha), float(beta)],
+            inputs=[self.diag, *self.structure(), x, y, float(alpha), float(beta)],
             outputs=[z],
             device=self.device,
         )
@@ -76,7 +85,7 @@ class JacobiSolver(PressureSolver):
         wp.launch(
             ppe.jacobi_sweep,
             dim=s.n_rows,
-            inputs=[s.diag, s.offdiag, s.nbr, s.nbr_count, s.cap, s.rhs, p_in, self.omega],
+            inputs=[s.diag, s.rhs, *s.structure(), p_in, self.omega],
             outputs=[p_out, self.res_sq],
             device=s.device,
         )
