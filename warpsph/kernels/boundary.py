@@ -1,14 +1,13 @@
 """Wall and dummy particles: their pressure (the Neumann condition, paper Eq. 18) and velocity.
 
 The pressure gradient at a wall is ``grad p = rho (g - dV_wall/dt)`` (viscous term neglected, as the
-paper suggests). Wetted wall particles are unknowns of the pressure solve; dry ones (above the free
-surface) take the fluid's pressure extended by that gradient; dummies take their wall particle's
-pressure by Eq. 18. Dry walls and dummies are set after each solve and enter the next as known values.
+paper suggests). Submerged wall particles are unknowns of the pressure solve and dummies are tied
+to them by Eq. 18 inside it (``ppe.py``); walls above the surface count as air (p = 0).
 """
 
 import warp as wp
 
-from .common import FLUID, ROW_KNOWN, ROW_ZERO, SPHParams, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -17,26 +16,18 @@ wp.set_module_options({"enable_backward": False})
 def extrapolate_wall_pressure(
     x: wp.array(dtype=wp.vec2),
     kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
-    all_walls: int,
     params: SPHParams,
     # outputs
     p: wp.array(dtype=float),
 ):
     """p_wall = sum_j W_wj (p_j + rho (g - a).(x_w - x_j)) / sum_j W_wj over fluid j [Pa].
 
-    Launch over the wall particles (n_fluid <= i < n_rows); sets the dry ones (or all, with
-    all_walls = 1, before the first step); zero without fluid neighbours.
-    Above a free surface this extends the hydrostatic field linearly (negative values included):
-    clamping it to zero would put a kink in the pressure seen by the surface particles beside
-    the wall and drive a spurious flow away from it.
+    Launch over the wall particles (n_fluid <= i < n_rows): the warm start of the first solve.
     """
     i = params.n_fluid + wp.tid()
-    if all_walls == 0 and row_type[i] != ROW_KNOWN:
-        return
     x_i = x[i]
     f = wall_force[0]
     num = float(0.0)
@@ -96,8 +87,8 @@ def wall_intermediate_velocity(
 
 
 @wp.kernel
-def zero_free_surface_pressure(row_type: wp.array(dtype=wp.int32), p: wp.array(dtype=float)):
-    """p = 0 on free-surface rows before a solve (their Dirichlet value; also the warm start)."""
+def zero_known_rows(row_type: wp.array(dtype=wp.int32), p: wp.array(dtype=float)):
+    """p = 0 on free-surface particles and on walls above the surface, before a solve (i < n_rows)."""
     i = wp.tid()
-    if row_type[i] == ROW_ZERO:
+    if row_type[i] != ROW_UNKNOWN:
         p[i] = 0.0

@@ -17,7 +17,7 @@ DUMMY = wp.constant(2)
 # Pressure-equation row types (per fluid or wall particle)
 ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE (inner fluid, wetted wall)
 ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: a free-surface particle
-ROW_KNOWN = wp.constant(2)  # a dry wall particle (above the free surface): p extrapolated from the fluid
+ROW_KNOWN = wp.constant(2)  # a wall particle above the free surface (p = 0, left out as air)
 
 
 @wp.struct
@@ -36,7 +36,6 @@ class SPHParams:
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
-    wet_pressure: float  # a wall particle is wetted (a PPE unknown) above this pressure [Pa]
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle
@@ -74,3 +73,31 @@ def kernel_grad_w(x_ij: wp.vec2, r: float, h: float, w0: float):
 def neighbor(nbr: wp.array(dtype=wp.int32), i: int, k: int, cap: int):
     """Index of the k-th listed neighbour of particle i."""
     return nbr[i * cap + k]
+
+
+
+@wp.func
+def row_of(j: int, dummy_wall: wp.array(dtype=wp.int32), params: SPHParams):
+    """The pressure row of particle j: its own (fluid, wall), or its wall particle's (dummy)."""
+    if j >= params.n_rows:
+        return dummy_wall[j - params.n_rows]
+    return j
+
+
+@wp.func
+def is_air(
+    j: int,
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
+    params: SPHParams,
+):
+    """A wall particle above the free surface, or one of its dummies: the fluid leaves it out.
+
+    The air above the surface has no particles; the wall beside it does. Kept in, such particles
+    (at p = 0 where the fluid's linear profile would continue below zero) put a kink in the
+    pressure at a contact line and push the fluid off the wall.
+    """
+    if kind[j] == FLUID:
+        return False
+    return row_type[row_of(j, dummy_wall, params)] == ROW_KNOWN

@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from .common import SPHParams, kernel_grad_w, neighbor
+from .common import SPHParams, is_air, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -12,18 +12,23 @@ def pressure_gradient(
     i: int,
     x: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     params: SPHParams,
 ):
-    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2]."""
+    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out)."""
     x_i = x[i]
     p_i = p[i]
     b_i = corr[i]
     g = wp.vec2(0.0, 0.0)
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
+        if is_air(j, kind, row_type, dummy_wall, params):
+            continue
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
@@ -34,6 +39,9 @@ def pressure_gradient(
 @wp.kernel
 def correct_and_drift(
     p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     v_star: wp.array(dtype=wp.vec2),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
@@ -50,6 +58,6 @@ def correct_and_drift(
     Writes the new position to x_new (neighbours still read x); the caller copies it back.
     """
     i = wp.tid()
-    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, corr, nbr, nbr_count, params)
+    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
     v[i] = v_new
     x_new[i] = x[i] + dt[0] * v_new

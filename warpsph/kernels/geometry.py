@@ -1,60 +1,129 @@
-"""Per-particle geometry of the neighbourhood: Bonet-Lok correction tensor, div r, PPE row types.
+"""Per-particle geometry: free surface (div r), wall wetting, Bonet-Lok correction tensor.
 
-One pass computes ``M_i = sum_j V_j x_ij (x) grad_w_ij`` (uncorrected). Then
-``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support) and ``div r_i = -trace(M_i)``,
-which is div r with the UNcorrected gradient: with B applied it would be identically 2 and detect
-nothing. A wall particle is a PPE unknown when wetted (its pressure, last solved or extrapolated,
-above ``wet_pressure``, half a spacing of hydrostatic head); a dry one, above the free surface,
-takes the fluid's pressure field extended linearly (``boundary.extrapolate_wall_pressure``).
+``M_i = sum_j V_j x_ij (x) grad_w_ij`` (uncorrected). ``div r_i = -trace(M_i)`` is div r with the
+UNcorrected gradient (with B applied it would be identically 2 and detect nothing): a fluid particle
+is on the free surface where it is below ``fs_threshold``. A wall particle is submerged (a pressure
+unknown) when an inner fluid particle lies within its support at its level or above it (against
+the effective gravity g - a_wall); else it is above the surface and counts as air (``is_air``).
+``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support), over the neighbours that are not air.
 """
 
 import warp as wp
 
-from .common import ROW_KNOWN, ROW_UNKNOWN, ROW_ZERO, SPHParams, kernel_grad_w, neighbor
+from .common import (
+    FLUID,
+    ROW_KNOWN,
+    ROW_UNKNOWN,
+    ROW_ZERO,
+    SPHParams,
+    is_air,
+    kernel_grad_w,
+    neighbor,
+)
 
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.kernel
-def compute_geometry(
+@wp.func
+def moment_matrix(
+    i: int,
     x: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    skip_air: int,
+    params: SPHParams,
+):
+    """M_i = sum_j V_j x_ij (x) grad_w_ij [-], leaving out air when skip_air != 0."""
+    x_i = x[i]
+    m = wp.mat22(0.0, 0.0, 0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        if skip_air != 0:
+            if is_air(j, kind, row_type, dummy_wall, params):
+                continue
+        x_ij = x_i - x[j]
+        r_ij = wp.length(x_ij)
+        if r_ij < params.h:
+            m += params.vol * wp.outer(x_ij, kernel_grad_w(x_ij, r_ij, params.h, params.w0))
+    return m
+
+
+@wp.kernel
+def detect_free_surface(
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    div_r: wp.array(dtype=float),
+    row_type: wp.array(dtype=wp.int32),
+):
+    """Fluid particles (i < n_fluid): div r [-] and ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN."""
+    i = wp.tid()
+    m = moment_matrix(i, x, kind, row_type, dummy_wall, nbr, nbr_count, 0, params)
+    div = -(m[0, 0] + m[1, 1])
+    div_r[i] = div
+    rt = ROW_UNKNOWN
+    if div < params.fs_threshold:
+        rt = ROW_ZERO
+    row_type[i] = rt
+
+
+@wp.kernel
+def classify_walls(
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    wall_force: wp.array(dtype=wp.vec2),
+    params: SPHParams,
+    # outputs
+    row_type: wp.array(dtype=wp.int32),
+):
+    """Wall particles (launch over n_wall): ROW_UNKNOWN when submerged, else ROW_KNOWN (air)."""
+    i = params.n_fluid + wp.tid()
+    x_i = x[i]
+    f = wall_force[0]
+    g = wp.length(f)
+    up = wp.vec2(0.0, 0.0)
+    if g > 0.0:
+        up = -f / g
+    submerged = int(0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        if kind[j] == FLUID and row_type[j] == ROW_UNKNOWN:
+            if wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
+                if wp.length(x[j] - x_i) < params.h:
+                    submerged = 1
+    if submerged != 0:
+        row_type[i] = ROW_UNKNOWN
+    else:
+        row_type[i] = ROW_KNOWN
+
+
+@wp.kernel
+def compute_correction(
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     params: SPHParams,
     # outputs
     corr: wp.array(dtype=wp.mat22),
-    div_r: wp.array(dtype=float),
-    row_type: wp.array(dtype=wp.int32),
 ):
-    """For all particles (dummies too: their pair terms enter the pressure equation).
-
-    corr: B_i [-], shape (n,); div_r [-], shape (n,);
-    row_type: fluid ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN; wall ROW_KNOWN (dry) or ROW_UNKNOWN.
-    """
+    """B_i [-] for all particles (dummies too: their pair terms enter the pressure equation)."""
     i = wp.tid()
-    x_i = x[i]
-    m = wp.mat22(0.0, 0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params.max_neighbors)
-        x_ij = x_i - x[j]
-        r_ij = wp.length(x_ij)
-        if r_ij < params.h:
-            grad_w_ij = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
-            m += params.vol * wp.outer(x_ij, grad_w_ij)
-    div = -(m[0, 0] + m[1, 1])
-    div_r[i] = div
     b = wp.identity(n=2, dtype=float)
-    det = wp.determinant(m)
-    # a near-singular M (a few scattered neighbours) keeps the plain gradient
-    if params.kernel_correction != 0 and wp.abs(det) > 0.05:
-        b = -wp.inverse(m)
+    if params.kernel_correction != 0:
+        m = moment_matrix(i, x, kind, row_type, dummy_wall, nbr, nbr_count, 1, params)
+        # a near-singular M (a few scattered neighbours) keeps the plain gradient
+        if wp.abs(wp.determinant(m)) > 0.05:
+            b = -wp.inverse(m)
     corr[i] = b
-    rt = ROW_UNKNOWN
-    if i < params.n_fluid:
-        if div < params.fs_threshold:
-            rt = ROW_ZERO
-    elif p[i] <= params.wet_pressure:
-        rt = ROW_KNOWN
-    if i < params.n_rows:
-        row_type[i] = rt

@@ -1,8 +1,8 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-Unknowns: the pressures of the inner fluid particles and of the wetted wall particles (the PPE
-"rows"). Free-surface particles are Dirichlet (p = 0); dry wall particles (above the free surface)
-keep the value extrapolated from the fluid. A dummy particle is tied to its wall particle by the
+Unknowns: the pressures of the inner fluid particles and of the submerged wall particles (the PPE
+"rows"). Free-surface particles are Dirichlet (p = 0); walls above the free surface, and their
+dummies, count as air and are left out (``common.is_air``). A dummy particle is tied to its wall particle by the
 Neumann condition of Eq. 18, ``p_d = p_w + o_d`` with ``o_d = rho (g - a_wall).(x_d - x_w)``,
 imposed implicitly: ``p_d`` is replaced by ``p_w + o_d`` everywhere.
 
@@ -27,17 +27,9 @@ summed into their row by the matvec.
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_grad_w, neighbor
+from .common import ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor, row_of
 
 wp.set_module_options({"enable_backward": False})
-
-
-@wp.func
-def row_of(j: int, dummy_wall: wp.array(dtype=wp.int32), params: SPHParams):
-    """The PPE row that carries particle j's pressure (its own, or its wall particle's)."""
-    if j >= params.n_rows:
-        return dummy_wall[j - params.n_rows]
-    return j
 
 
 @wp.func
@@ -103,7 +95,7 @@ def assemble_pairs(
         r_ij = wp.length(x_ij)
         w = float(0.0)
         col = int(-1)
-        if r_ij < params.h and r_ij > 0.0:
+        if r_ij < params.h and r_ij > 0.0 and not is_air(j, kind, row_type, dummy_wall, params):
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
@@ -122,9 +114,9 @@ def assemble_pairs(
                 rhs += a_ij * (o_j - o_i)
                 w = a_ij
                 col = r_j
-            else:  # known: free surface (0), dry wall, or a dry wall's dummy
+            else:  # a free-surface particle: p = 0
                 d += a_ij
-                rhs += a_ij * (p[r_j] + o_j - o_i)
+                rhs -= a_ij * o_i
         weight[i * cap + k] = w
         column[i * cap + k] = col
     pdiag[i] = d
@@ -137,7 +129,6 @@ def sum_rows(
     pdiag: wp.array(dtype=float),
     prhs: wp.array(dtype=float),
     row_type: wp.array(dtype=wp.int32),
-    p: wp.array(dtype=float),
     wall_dummy_start: wp.array(dtype=wp.int32),
     wall_dummies: wp.array(dtype=wp.int32),
     params: SPHParams,
@@ -149,7 +140,7 @@ def sum_rows(
     i = wp.tid()
     if row_type[i] != ROW_UNKNOWN:
         diag[i] = 1.0
-        rhs[i] = p[i]  # 0 at the free surface (set before the solve), the extrapolation on a dry wall
+        rhs[i] = 0.0  # free surface, or a wall above it
         return
     d = pdiag[i]
     b = prhs[i]

@@ -9,7 +9,7 @@ on a lattice at rest. A shift is capped at ``max_shift``.
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_grad_w, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor
 from .correction import pressure_gradient
 from .predictor import velocity_gradient
 
@@ -22,6 +22,7 @@ def compute_shift(
     v: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
     kind: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     corr: wp.array(dtype=wp.mat22),
     row_type: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
@@ -34,7 +35,7 @@ def compute_shift(
 ):
     """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa].
 
-    Dry boundary particles (p below wet_pressure: above the free surface) count as air here, so that the wall
+    Boundary particles above the free surface count as air (``common.is_air``), so that the wall
     above a contact line does not tilt the surface normal. Free-surface particles keep only the
     tangential part of their shift; particles beside them (the surface band) lose any outward part.
     """
@@ -48,7 +49,7 @@ def compute_shift(
         if kind[j] == FLUID:
             if row_type[j] != ROW_UNKNOWN:
                 near_surface = 1
-        elif p[j] <= params.wet_pressure:
+        elif is_air(j, kind, row_type, dummy_wall, params):
             continue
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
@@ -72,7 +73,7 @@ def compute_shift(
     if free_surface:
         dp[i] = 0.0
     else:
-        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, corr, nbr, nbr_count, params))
+        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params))
 
 
 @wp.kernel

@@ -1,8 +1,8 @@
 """The improved ISPH time step (Shamsoddini 2018), one stage per kernel launch.
 
 Per step, as in the paper: neighbours -> geometry (B, div r, free surface) -> shifting with Taylor
-correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation -> velocity correction
-and drift -> wall and dummy pressures (Neumann, Eq. 18). Shifting runs at the start of a step, on
+correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation (fluid, submerged walls
+and, tied to them by the Neumann condition of Eq. 18, their dummies) -> velocity correction and drift. Shifting runs at the start of a step, on
 that step's fresh neighbour lists, rather than at the end of the previous one: the same sequence of
 operations with one neighbour search per step instead of two.
 """
@@ -81,12 +81,16 @@ class ISPHSolver:
         )
 
     def compute_geometry(self, s: State):
+        """Free surface (div r), submerged walls, then B over the neighbours that are not air."""
         m = self.model
+        nl = [self.nbr, self.nbr_count]
         self._launch(
-            geometry.compute_geometry,
-            m.n,
-            [s.x, s.p, self.nbr, self.nbr_count, m.params],
-            [self.corr, self.div_r, self.row_type],
+            geometry.detect_free_surface, m.n_fluid, [s.x, m.kind, m.dummy_wall, *nl, m.params],
+            [self.div_r, self.row_type],
+        )
+        self._launch(geometry.classify_walls, m.n_wall, [s.x, m.kind, *nl, self.wall_force, m.params], [self.row_type])
+        self._launch(
+            geometry.compute_correction, m.n, [s.x, m.kind, self.row_type, m.dummy_wall, *nl, m.params], [self.corr]
         )
 
     def shift_particles(self, s: State):
@@ -94,7 +98,7 @@ class ISPHSolver:
         self._launch(
             shifting.compute_shift,
             m.n_fluid,
-            [s.x, s.v, s.p, m.kind, self.corr, self.row_type, self.nbr, self.nbr_count, m.params],
+            [s.x, s.v, s.p, m.kind, m.dummy_wall, self.corr, self.row_type, self.nbr, self.nbr_count, m.params],
             [self.dr, self.dv, self.dp],
         )
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
@@ -121,7 +125,7 @@ class ISPHSolver:
         m = self.model
         sy = self.system
         p_rows = self._row_pressure(s)
-        self._launch(boundary.zero_free_surface_pressure, m.n_fluid, [self.row_type], [p_rows])
+        self._launch(boundary.zero_known_rows, m.n_rows, [self.row_type], [p_rows])
         self._launch(
             ppe.assemble_pairs,
             m.n,
@@ -132,7 +136,7 @@ class ISPHSolver:
         self._launch(
             ppe.sum_rows,
             m.n_rows,
-            [sy.pdiag, sy.prhs, self.row_type, s.p, m.wall_dummy_start, m.wall_dummies, m.params],
+            [sy.pdiag, sy.prhs, self.row_type, m.wall_dummy_start, m.wall_dummies, m.params],
             [sy.diag, sy.rhs],
         )
         self.pressure.solve(p_rows)
@@ -143,7 +147,7 @@ class ISPHSolver:
         self._launch(
             correction.correct_and_drift,
             m.n_fluid,
-            [s.p, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
+            [s.p, m.kind, self.row_type, m.dummy_wall, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
             [s.x, s.v, self.x_new],
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
@@ -152,13 +156,13 @@ class ISPHSolver:
         m = self.model
         self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
-    def update_boundary_pressure(self, s: State, all_walls: bool = False):
-        """Dry walls (or all walls) from the fluid, then every dummy from its wall (Eq. 18)."""
+    def extrapolate_wall_pressure(self, s: State):
+        """Walls from the fluid, then dummies from their walls: the warm start of the first solve."""
         m = self.model
         self._launch(
             boundary.extrapolate_wall_pressure,
             m.n_wall,
-            [s.x, m.kind, self.row_type, self.nbr, self.nbr_count, self.wall_force, int(all_walls), m.params],
+            [s.x, m.kind, self.nbr, self.nbr_count, self.wall_force, m.params],
             [s.p],
         )
         self.update_dummy_pressure(s)
@@ -173,14 +177,13 @@ class ISPHSolver:
         self.predict(s)
         self.solve_pressure(s)
         self.correct(s)
-        self.update_boundary_pressure(s)
         s.t += dt
         s.step += 1
 
     def prepare(self, s: State) -> None:
         """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
         self.find_neighbors(s)
-        self.update_boundary_pressure(s, all_walls=True)
+        self.extrapolate_wall_pressure(s)
         self.compute_geometry(s)
 
     def _row_pressure(self, s: State):
