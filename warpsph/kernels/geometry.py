@@ -3,8 +3,8 @@
 ``M_i = sum_j V_j x_ij (x) grad_w_ij`` (uncorrected). ``div r_i = -trace(M_i)`` is div r with the
 UNcorrected gradient (with B applied it would be identically 2 and detect nothing): a fluid particle
 is on the free surface where it is below ``fs_threshold``. A wall particle is submerged (a pressure
-unknown) when an inner fluid particle lies within its support at its level or above it (against
-the effective gravity g - a_wall); else it is above the surface and counts as air (``is_air``).
+unknown) when a fluid particle lies within its support at its level or above it (against the
+effective gravity g - a_wall); else it is above the surface and counts as air (``is_air``).
 ``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support), over the neighbours that are not air.
 """
 
@@ -96,7 +96,7 @@ def classify_walls(
     submerged = int(0)
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
-        if kind[j] == FLUID and row_type[j] == ROW_UNKNOWN:
+        if kind[j] == FLUID:
             if wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
                 if wp.length(x[j] - x_i) < params.h:
                     submerged = 1
