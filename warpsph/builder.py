@@ -25,7 +25,8 @@ class ParticleSet:
     dummy_wall: index of the wall particle of each dummy, shape (n_dummy,);
     wall_dummy_start, wall_dummies: the dummies of each wall particle (CSR: wall k owns
     wall_dummies[wall_dummy_start[k]:wall_dummy_start[k + 1]], global indices);
-    p: initial (hydrostatic) pressure [Pa], shape (n,).
+    p: initial (hydrostatic) pressure [Pa], shape (n,);
+    wall_normal: unit normal of each wall particle, pointing into the fluid, shape (n_wall, 2).
     """
 
     x: np.ndarray
@@ -33,6 +34,7 @@ class ParticleSet:
     dummy_wall: np.ndarray
     wall_dummy_start: np.ndarray
     wall_dummies: np.ndarray
+    wall_normal: np.ndarray
     p: np.ndarray
     n_fluid: int
     n_wall: int
@@ -104,7 +106,11 @@ def build_particles(case) -> ParticleSet:
     wall_dummies = (n_fluid + n_wall + np.argsort(owner, kind="stable")).astype(np.int32)
     start = np.zeros(n_wall + 1, dtype=np.int32)
     np.cumsum(np.bincount(owner, minlength=n_wall), out=start[1:])
-    return ParticleSet(x, kind, dummy_wall, start, wall_dummies, p, n_fluid, n_wall, len(dummies), rows)
+    normal = np.stack(
+        [(walls[:, 0] < 0).astype(float) - (walls[:, 0] >= nx), (walls[:, 1] < 0).astype(float)], axis=1
+    )
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    return ParticleSet(x, kind, dummy_wall, start, wall_dummies, normal, p, n_fluid, n_wall, len(dummies), rows)
 
 
 def hydrostatic_pressure(x, kind, fluid_cells, dx, case) -> np.ndarray:

@@ -69,21 +69,55 @@ def update_dummy_pressure(
 
 @wp.kernel
 def wall_intermediate_velocity(
+    x: wp.array(dtype=wp.vec2),
     v: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    wall_normal: wp.array(dtype=wp.vec2),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
     dt: wp.array(dtype=float),
     params: SPHParams,
     # outputs
     v_star: wp.array(dtype=wp.vec2),
 ):
-    """V*_wall = V_wall + dt (g - a_wall) for walls and dummies [m/s] (launch over i >= n_fluid).
+    """V* of a wall particle [m/s] (launch over n_wall; after the fluid's predictor).
 
-    With this, div V* near a wall already holds the Neumann condition dp/dn = rho (g - a).n: a fluid
-    at rest has div V* = 0 and the pressure solve returns hydrostatics. With V*_wall = V_wall the
-    wall layer adds a spurious source (measured: an 11 % steeper hydrostatic gradient at 15 rows).
+    Normal part: (V_wall + dt (g - a_wall)).n, the Neumann condition dp/dn = rho (g - a).n carried
+    by the divergence of V* (with V*_wall = V_wall alone the wall adds a spurious source: measured,
+    an 11 % steeper hydrostatic gradient at 15 rows). Tangential part: the fluid's, interpolated, so
+    that fluid sliding along the wall or falling away from it sees no divergence, hence no suction.
     """
-    i = params.n_fluid + wp.tid()
-    v_star[i] = v[i] + dt[0] * wall_force[0]
+    k = wp.tid()
+    i = params.n_fluid + k
+    n = wall_normal[k]
+    v_n = wp.dot(v[i] + dt[0] * wall_force[0], n)
+    num = wp.vec2(0.0, 0.0)
+    den = float(0.0)
+    for q in range(nbr_count[i]):
+        j = neighbor(nbr, i, q, params.max_neighbors)
+        if kind[j] == FLUID:
+            r = wp.length(x[i] - x[j])
+            if r < params.h:
+                w = kernel_w(r, params.h, params.w0)
+                num += w * v_star[j]
+                den += w
+    v_t = v[i] + dt[0] * wall_force[0]
+    if den > 0.0:
+        v_t = num / den
+    v_star[i] = v_t - wp.dot(v_t, n) * n + v_n * n
+
+
+@wp.kernel
+def dummy_intermediate_velocity(
+    dummy_wall: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    v_star: wp.array(dtype=wp.vec2),
+):
+    """A dummy moves with its wall particle: V*_dummy = V*_wall (launch over n_dummy)."""
+    k = wp.tid()
+    v_star[params.n_rows + k] = v_star[dummy_wall[k]]
 
 
 @wp.kernel

@@ -21,14 +21,12 @@ def find_neighbors(
     nbr_count: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
-    """List the neighbours (r_ij < h, j != i) of each fluid and wall particle.
+    """List the neighbours (r_ij < h, j != i) of every particle (dummies too: they carry pair terms).
 
-    x3: positions with z = 0 [m], shape (n,); nbr: shape (n_rows * max_neighbors,);
-    nbr_count: shape (n_rows,); overflow[0] counts particles with more neighbours than slots.
+    x3: positions with z = 0 [m], shape (n,); nbr: shape (n * max_neighbors,);
+    nbr_count: shape (n,); overflow[0] counts particles with more neighbours than slots.
     """
     i = wp.tid()
-    if i >= params.n_rows:
-        return
     x_i = x3[i]
     cap = params.max_neighbors
     count = int(0)

@@ -116,10 +116,11 @@ class ISPHSolver:
         )
         self._launch(
             boundary.wall_intermediate_velocity,
-            m.n - m.n_fluid,
-            [s.v, self.wall_force, self.dt, m.params],
+            m.n_wall,
+            [s.x, s.v, m.kind, m.wall_normal, *nl, self.wall_force, self.dt, m.params],
             [self.v_star],
         )
+        self._launch(boundary.dummy_intermediate_velocity, m.n_dummy, [m.dummy_wall, m.params], [self.v_star])
 
     def solve_pressure(self, s: State):
         m = self.model
