@@ -62,12 +62,18 @@ def test_solver_reaches_tolerance(wp, pressure):
 
 
 def test_jacobi_and_cg_agree(wp):
-    sims = {}
+    """Ten steps of a collapsing column from the hydrostatic start: the lagged consistency term of the
+    right-hand side has settled (it needs a few steps from a cold start), and the two solvers, on
+    their two Laplacians (pair-averaged B for CG, the paper's B_i for Jacobi), give one pressure."""
+    from warpsph.runner import Simulation
+
+    result = {}
     for name in ("cg", "jacobi"):
-        sim = _assembled(name, tol=1e-6 if name == "cg" else 1e-5, max_iterations=50000)
-        sim.state.p.zero_()
-        sim.solver.solve_pressure(sim.state)
-        sims[name] = sim.state.p.numpy()[: sim.model.n_fluid]
-    # the two use different Laplacians (pair-averaged B for CG, the paper's B_i for Jacobi)
-    scale = np.abs(sims["cg"]).max()
-    assert np.abs(sims["cg"] - sims["jacobi"]).max() < 0.03 * scale
+        case = make_case(fluid=[DAM], solver={"pressure": name, "tolerance": 1e-5, "max_iterations": 20000})
+        sim = Simulation(case, "cpu")
+        for _ in range(10):
+            sim.solver.step(sim.state, 5e-4)
+        result[name] = sim.state.p.numpy()[: sim.model.n_fluid]
+    scale = np.abs(result["cg"]).max()
+    assert scale > 500.0  # about 0.4 rho g H at the corner: the column is not hydrostatic any more
+    assert np.abs(result["cg"] - result["jacobi"]).max() < 0.05 * scale

@@ -40,8 +40,8 @@ class ProbeSet:
         self.heights = wp.zeros((len(self._gauges), 1), dtype=float, device=d)
         self.front = wp.zeros(1, dtype=float, device=d)
 
-    def sample(self, state, grid, offset=(0.0, 0.0)) -> list[float]:
-        """Probe values now (a host read). grid: the solver's hash grid, built at this state's positions.
+    def sample(self, state, solver, offset=(0.0, 0.0)) -> list[float]:
+        """Probe values now (a host read). solver: its hash grid must hold this state's positions.
 
         offset: tank displacement [m] from its rest position (tank-frame probes move with it).
         """
@@ -50,7 +50,8 @@ class ProbeSet:
         out = [float("nan")] * len(self.probes)
         if self._pressure:
             wp.launch(kp.sample_pressure, dim=len(self._pressure),
-                      inputs=[grid.id, state.x, state.p, self.probe_x, off, m.params],
+                      inputs=[solver.grid.id, state.x, state.p, m.kind, solver.row_type, m.dummy_wall,
+                              self.probe_x, off, m.params],
                       outputs=[self.p_values], device=d)
             for k, val in zip(self._pressure, self.p_values.numpy()):
                 out[k] = float(val)

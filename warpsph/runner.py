@@ -142,7 +142,7 @@ class Simulation:
     def probe_values(self) -> dict:
         """{probe name: value} now (SI units: Pa, m)."""
         self.solver.build_grid(self.state)
-        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver.grid)))
+        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver)))
 
     def particles(self) -> dict:
         """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
@@ -234,7 +234,7 @@ class Run:
                     next_snap += snap_dt
         except Unstable as err:
             status, code = "unstable", 3
-            self._log(f"warpsph: run stopped: {err}")
+            print(f"warpsph: run stopped: {err}", file=sys.stderr, flush=True)
             self._dump()
         except KeyboardInterrupt:
             status, code = "interrupted", 130
@@ -266,6 +266,7 @@ class Run:
             "steps_per_second": sim.state.step / max(wall, 1e-9),
             "wall_s_per_sim_s": wall / max(sim.state.t, 1e-12),
             **sim.ppe_stats(),
+            "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
             "pressure_solver": self.case.solver.pressure,
             "tolerance": self.case.solver.tolerance,
             "time_step_limits_at_rest": sim.time_step_limits(0.0),

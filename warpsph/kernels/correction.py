@@ -61,3 +61,43 @@ def correct_and_drift(
     v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
     v[i] = v_new
     x_new[i] = x[i] + dt[0] * v_new
+
+
+@wp.kernel
+def keep_inside_tank(
+    tank_offset: wp.array(dtype=wp.vec2),
+    tank_length: float,
+    params: SPHParams,
+    # outputs
+    x_new: wp.array(dtype=wp.vec2),
+    v: wp.array(dtype=wp.vec2),
+    contacts: wp.array(dtype=wp.int32),
+):
+    """Impermeability backstop: a fluid particle closer than dx/4 to a tank wall is put back at dx/4
+    and loses its velocity into the wall [m, m/s]. contacts[0] counts these events.
+
+    The pressure solve keeps particles off the walls; a thin, fast film (the dam-break toe, where
+    every particle is a free-surface particle and carries no divergence constraint) can still be
+    driven into the wall row in a few steps. The count goes into summary.json.
+    """
+    i = wp.tid()
+    q = x_new[i] - tank_offset[0]
+    u = v[i]
+    gap = 0.25 * params.dx
+    hit = int(0)
+    if q[0] < gap:
+        q = wp.vec2(gap, q[1])
+        u = wp.vec2(wp.max(u[0], 0.0), u[1])
+        hit = 1
+    if q[0] > tank_length - gap:
+        q = wp.vec2(tank_length - gap, q[1])
+        u = wp.vec2(wp.min(u[0], 0.0), u[1])
+        hit = 1
+    if q[1] < gap:
+        q = wp.vec2(q[0], gap)
+        u = wp.vec2(u[0], wp.max(u[1], 0.0))
+        hit = 1
+    if hit != 0:
+        x_new[i] = q + tank_offset[0]
+        v[i] = u
+        wp.atomic_add(contacts, 0, 1)

@@ -230,17 +230,43 @@ def jacobi_sweep(
     params: SPHParams,
     p_in: wp.array(dtype=float),
     omega: float,
+    slot: int,
+    go: wp.array(dtype=wp.int32),
     # outputs
     p_out: wp.array(dtype=float),
-    res_sq: wp.array(dtype=float),
+    scalars: wp.array(dtype=float),
 ):
-    """One damped Jacobi sweep p <- p + w (b - A p) / d; res_sq[0] += (b - A p_in)_i^2."""
+    """One damped Jacobi sweep p <- p + w (b - A p) / d; scalars[slot] += (b - A p_in)_i^2."""
+    if go[0] == 0:
+        return
     i = wp.tid()
     s = rhs[i] + row_coupling(i, p_in, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
     p_i = p_in[i]
     r = s - diag[i] * p_i
-    wp.atomic_add(res_sq, 0, r * r)
+    wp.atomic_add(scalars, slot, r * r)
     p_out[i] = p_i + omega * r / diag[i]
+
+
+@wp.kernel
+def jacobi_finish_pair(
+    max_iterations: int,
+    # outputs
+    scalars: wp.array(dtype=float),
+    iters: wp.array(dtype=wp.int32),
+    go: wp.array(dtype=wp.int32),
+):
+    """One thread, after two sweeps: count them, stop on |r|^2 <= tol^2 |b|^2 (residual of the second
+    sweep's input) or max_iterations."""
+    if go[0] == 0:
+        return
+    iters[0] = iters[0] + 2
+    more = int(1)
+    if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
+        more = 0
+    go[0] = more
+    scalars[6] = 0.0
+    if more != 0:
+        scalars[3] = 0.0
 
 
 @wp.kernel
@@ -255,3 +281,146 @@ def inverse_diagonal(diag: wp.array(dtype=float), inv_diag: wp.array(dtype=float
     """Jacobi preconditioner of CG: 1 / A_ii."""
     i = wp.tid()
     inv_diag[i] = 1.0 / diag[i]
+
+
+# -- preconditioned conjugate gradients, with the scalars on the device -----------------------------
+# scalars: [0] r.z, [1] d.Ad, [2] new r.z, [3] r.r, [4] b.b, [5] tol^2 b.b; iters[0]: iterations;
+# go[0]: 1 while iterating (the condition of wp.capture_while: a captured graph loops on the device)
+CG_RZ, CG_PAP, CG_RZ_NEW, CG_RR, CG_BB, CG_TARGET = 0, 1, 2, 3, 4, 5
+
+
+@wp.kernel
+def cg_start(
+    diag: wp.array(dtype=float),
+    rhs: wp.array(dtype=float),
+    ax: wp.array(dtype=float),
+    # outputs
+    r: wp.array(dtype=float),
+    z: wp.array(dtype=float),
+    d: wp.array(dtype=float),
+    scalars: wp.array(dtype=float),
+):
+    """r = b - A x, z = M^-1 r, d = z; accumulates r.z, r.r and b.b (scalars zeroed first)."""
+    i = wp.tid()
+    r_i = rhs[i] - ax[i]
+    z_i = r_i / diag[i]
+    r[i] = r_i
+    z[i] = z_i
+    d[i] = z_i
+    wp.atomic_add(scalars, 0, r_i * z_i)
+    wp.atomic_add(scalars, 3, r_i * r_i)
+    wp.atomic_add(scalars, 4, rhs[i] * rhs[i])
+
+
+@wp.kernel
+def cg_matvec_dot(
+    diag: wp.array(dtype=float),
+    weight: wp.array(dtype=float),
+    column: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    wall_dummy_start: wp.array(dtype=wp.int32),
+    wall_dummies: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    d: wp.array(dtype=float),
+    go: wp.array(dtype=wp.int32),
+    # outputs
+    ad: wp.array(dtype=float),
+    scalars: wp.array(dtype=float),
+):
+    """ad = A d and scalars[1] += d.Ad."""
+    if go[0] == 0:
+        return
+    i = wp.tid()
+    a = diag[i] * d[i] - row_coupling(i, d, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
+    ad[i] = a
+    wp.atomic_add(scalars, 1, d[i] * a)
+
+
+@wp.kernel
+def cg_update_xr(
+    diag: wp.array(dtype=float),
+    d: wp.array(dtype=float),
+    ad: wp.array(dtype=float),
+    go: wp.array(dtype=wp.int32),
+    # outputs
+    x: wp.array(dtype=float),
+    r: wp.array(dtype=float),
+    z: wp.array(dtype=float),
+    scalars: wp.array(dtype=float),
+):
+    """alpha = r.z / d.Ad; x += alpha d; r -= alpha Ad; z = M^-1 r; accumulates the new r.z and r.r."""
+    if go[0] == 0:
+        return
+    i = wp.tid()
+    pap = scalars[1]
+    alpha = float(0.0)
+    if pap > 0.0:
+        alpha = scalars[0] / pap
+    x[i] = x[i] + alpha * d[i]
+    r_i = r[i] - alpha * ad[i]
+    z_i = r_i / diag[i]
+    r[i] = r_i
+    z[i] = z_i
+    wp.atomic_add(scalars, 2, r_i * z_i)
+    wp.atomic_add(scalars, 3, r_i * r_i)
+
+
+@wp.kernel
+def cg_update_d(
+    z: wp.array(dtype=float),
+    scalars: wp.array(dtype=float),
+    go: wp.array(dtype=wp.int32),
+    # outputs
+    d: wp.array(dtype=float),
+):
+    """d = z + beta d, beta = r.z_new / r.z."""
+    if go[0] == 0:
+        return
+    i = wp.tid()
+    beta = float(0.0)
+    if scalars[0] > 0.0:
+        beta = scalars[2] / scalars[0]
+    d[i] = z[i] + beta * d[i]
+
+
+@wp.kernel
+def cg_finish_iteration(
+    max_iterations: int,
+    # outputs
+    scalars: wp.array(dtype=float),
+    iters: wp.array(dtype=wp.int32),
+    go: wp.array(dtype=wp.int32),
+):
+    """One thread: rotate r.z, test |r|^2 <= tol^2 |b|^2, count, and zero the accumulators."""
+    if go[0] == 0:
+        return
+    iters[0] = iters[0] + 1
+    scalars[0] = scalars[2]
+    more = int(1)
+    if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
+        more = 0
+    go[0] = more
+    scalars[1] = 0.0
+    scalars[2] = 0.0
+    if more != 0:
+        scalars[3] = 0.0
+
+
+@wp.kernel
+def cg_set_target(
+    tol_sq: float,
+    max_iterations: int,
+    # outputs
+    scalars: wp.array(dtype=float),
+    iters: wp.array(dtype=wp.int32),
+    go: wp.array(dtype=wp.int32),
+):
+    """One thread, after cg_start: the stopping threshold and whether to iterate at all."""
+    scalars[5] = tol_sq * scalars[4]
+    iters[0] = 0
+    more = int(1)
+    if scalars[3] <= scalars[5] or max_iterations <= 0:
+        more = 0
+    go[0] = more
+    if more != 0:
+        scalars[3] = 0.0

@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, SPHParams, kernel_w
+from .common import FLUID, SPHParams, is_air, kernel_w
 
 wp.set_module_options({"enable_backward": False})
 
@@ -12,29 +12,36 @@ def sample_pressure(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
     probe_x: wp.array(dtype=wp.vec2),
     offset: wp.vec2,
     params: SPHParams,
     # outputs
     value: wp.array(dtype=float),
 ):
-    """Shepard-interpolated fluid pressure at each probe point [Pa] (probe_x in the tank frame [m]).
+    """Shepard-interpolated pressure at each probe point [Pa] (probe_x in the tank frame [m]).
 
-    NaN when the fluid covers less than 10 % of the kernel support there (no fluid near the probe).
+    Fluid and submerged wall and dummy particles take part (a point on a wall is then at the centre
+    of a symmetric support, and a linear field is read without bias); NaN when fluid covers less
+    than 10 % of the kernel support there (no fluid near the probe).
     """
     k = wp.tid()
     q = probe_x[k] + offset
     q3 = wp.vec3(q[0], q[1], 0.0)
     num = float(0.0)
     den = float(0.0)
+    fluid = float(0.0)
     for j in wp.hash_grid_query(grid, q3, params.h):
-        if j < params.n_fluid:
-            r = wp.length(q - x[j])
-            if r < params.h:
-                w = params.vol * kernel_w(r, params.h, params.w0)
-                num += w * p[j]
-                den += w
-    if den < 0.1:
+        r = wp.length(q - x[j])
+        if r < params.h and not is_air(j, kind, row_type, dummy_wall, params):
+            w = params.vol * kernel_w(r, params.h, params.w0)
+            num += w * p[j]
+            den += w
+            if kind[j] == FLUID:
+                fluid += w
+    if fluid < 0.1:
         value[k] = wp.nan
     else:
         value[k] = num / den

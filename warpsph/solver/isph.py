@@ -51,6 +51,8 @@ class ISPHSolver:
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
+        self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
+        self.wall_contacts = wp.zeros(1, dtype=wp.int32, device=d)
         self.system = PPESystem(m, self.nbr, self.nbr_count)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega
@@ -151,6 +153,12 @@ class ISPHSolver:
             [s.p, m.kind, self.row_type, m.dummy_wall, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
             [s.x, s.v, self.x_new],
         )
+        self._launch(
+            correction.keep_inside_tank,
+            m.n_fluid,
+            [self.tank_offset, m.tank_length, m.params],
+            [self.x_new, s.v, self.wall_contacts],
+        )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_dummy_pressure(self, s: State):
@@ -207,6 +215,7 @@ class ISPHSolver:
             "outside": int(st[diagnostics.STAT_OUTSIDE]),
             "max_pressure": float(st[diagnostics.STAT_MAX_P]),
             "neighbor_overflow": int(self.overflow.numpy()[0]),
+            "wall_contacts": int(self.wall_contacts.numpy()[0]),
         }
 
     def free_surface_flags(self) -> np.ndarray:

@@ -7,7 +7,6 @@ started from the last step's pressure, to ``|b - A p| <= tolerance |b|``.
 from __future__ import annotations
 
 import warp as wp
-from warp.optim.linear import LinearOperator, aslinearoperator, cg
 
 from ..kernels import ppe
 
@@ -67,82 +66,99 @@ class PressureSolver:
 
 
 class JacobiSolver(PressureSolver):
-    """Damped Jacobi sweeps (the paper's Eq. 9 is one sweep); residual checked every 10 sweeps."""
+    """Damped Jacobi sweeps (the paper's Eq. 9 is one sweep), in pairs, until
+    ``|b - A p| <= tolerance |b|``; the loop is ``wp.capture_while`` on a device flag, like CG's."""
 
     name = "jacobi"
-    check_every = 10
 
     def __init__(self, system, tolerance, max_iterations, omega: float = 1.0, **options):
         super().__init__(system, tolerance, max_iterations)
         self.omega = omega
         d = system.device
         self.scratch = wp.zeros(system.n_rows, dtype=float, device=d)
-        self.res_sq = wp.zeros(1, dtype=float, device=d)
-        self.rhs_sq = wp.zeros(1, dtype=float, device=d)
+        self.ax = wp.zeros(system.n_rows, dtype=float, device=d)
+        self.r = wp.zeros(system.n_rows, dtype=float, device=d)
+        self.scalars = wp.zeros(8, dtype=float, device=d)
+        self.iters = wp.zeros(1, dtype=wp.int32, device=d)
+        self.go = wp.zeros(1, dtype=wp.int32, device=d)
 
-    def _sweep(self, p_in, p_out):
-        s = self.system
-        wp.launch(
-            ppe.jacobi_sweep,
-            dim=s.n_rows,
-            inputs=[s.diag, s.rhs, *s.structure(), p_in, self.omega],
-            outputs=[p_out, self.res_sq],
-            device=s.device,
-        )
+    def _iterate(self):
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        for src, dst, slot in ((self._p, self.scratch, 6), (self.scratch, self._p, 3)):
+            wp.launch(ppe.jacobi_sweep, dim=n,
+                      inputs=[s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
+                      outputs=[dst, self.scalars], device=dev)
+        wp.launch(ppe.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
+
+    def start(self, p) -> None:
+        """Launch the whole solve (no host reads); p, shape (n_rows,), is the warm start and the result."""
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        self._p = p
+        self.scalars.zero_()
+        s.matvec(p, self.ax, self.ax, 1.0, 0.0)
+        # the initial residual and |b|^2, as CG's start computes them (d, z are scratch here)
+        wp.launch(ppe.cg_start, dim=n, inputs=[s.diag, s.rhs, self.ax], outputs=[self.r, self.scratch, self.scratch, self.scalars],
+                  device=dev)
+        wp.launch(ppe.cg_set_target, dim=1, inputs=[self.tolerance**2, self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
+        wp.capture_while(self.go, self._iterate)
 
     def solve(self, p) -> None:
-        s = self.system
-        self.rhs_sq.zero_()
-        wp.launch(ppe.sum_squares, dim=s.n_rows, inputs=[s.rhs], outputs=[self.rhs_sq], device=s.device)
-        target = (self.tolerance**2) * max(float(self.rhs_sq.numpy()[0]), 1e-30)
-        it = 0
-        self.converged = False
-        while it < self.max_iterations:
-            # sweeps in pairs so the result is back in p
-            for _ in range(self.check_every // 2):
-                self.res_sq.zero_()
-                self._sweep(p, self.scratch)
-                self._sweep(self.scratch, p)
-                it += 2
-            if float(self.res_sq.numpy()[0]) <= target:  # residual of the last sweep's input
-                self.converged = True
-                break
-        self.iterations = it
+        self.start(p)
+        self.iterations = int(self.iters.numpy()[0])
+        sc = self.scalars.numpy()
+        self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
 
 
 class CGSolver(PressureSolver):
-    """Conjugate gradients with a Jacobi (diagonal) preconditioner on the symmetric PPE operator,
-    from ``warp.optim.linear``; the operator is matrix-free (``PPESystem.matvec``)."""
+    """Conjugate gradients with a Jacobi (diagonal) preconditioner on the symmetric PPE operator.
+
+    Matrix-free (``ppe.row_coupling``), four launches an iteration, every scalar on the device; the
+    loop is ``wp.capture_while`` on a device flag, so inside a CUDA graph it runs without the host.
+    Converged when ``|b - A p| <= tolerance |b|`` (or ``max_iterations`` reached: not converged).
+    """
 
     name = "cg"
 
     def __init__(self, system, tolerance, max_iterations, **options):
         super().__init__(system, tolerance, max_iterations)
-        d = system.device
-        n = system.n_rows
-        self.inv_diag = wp.zeros(n, dtype=float, device=d)
-        self.operator = LinearOperator((n, n), float, d, system.matvec)
-        self._p = None
-        self._solver = None
+        d, n = system.device, system.n_rows
+        self.r = wp.zeros(n, dtype=float, device=d)
+        self.z = wp.zeros(n, dtype=float, device=d)
+        self.d = wp.zeros(n, dtype=float, device=d)
+        self.ad = wp.zeros(n, dtype=float, device=d)
+        self.scalars = wp.zeros(8, dtype=float, device=d)
+        self.iters = wp.zeros(1, dtype=wp.int32, device=d)
+        self.go = wp.zeros(1, dtype=wp.int32, device=d)
+
+    def _iterate(self):
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        wp.launch(ppe.cg_matvec_dot, dim=n, inputs=[s.diag, *s.structure(), self.d, self.go],
+                  outputs=[self.ad, self.scalars], device=dev)
+        wp.launch(ppe.cg_update_xr, dim=n, inputs=[s.diag, self.d, self.ad, self.go],
+                  outputs=[self._x, self.r, self.z, self.scalars], device=dev)
+        wp.launch(ppe.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
+        wp.launch(ppe.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
+
+    def start(self, p) -> None:
+        """Launch the whole solve (no host reads): p, shape (n_rows,), is the warm start and the result."""
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        self._x = p
+        self.scalars.zero_()
+        s.matvec(p, self.ad, self.ad, 1.0, 0.0)
+        wp.launch(ppe.cg_start, dim=n, inputs=[s.diag, s.rhs, self.ad], outputs=[self.r, self.z, self.d, self.scalars],
+                  device=dev)
+        wp.launch(ppe.cg_set_target, dim=1, inputs=[self.tolerance**2, self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
+        wp.capture_while(self.go, self._iterate)
 
     def solve(self, p) -> None:
-        s = self.system
-        wp.launch(ppe.inverse_diagonal, dim=s.n_rows, inputs=[s.diag], outputs=[self.inv_diag], device=s.device)
-        if self._solver is None or p is not self._p:
-            self._p = p
-            self._solver = cg(
-                self.operator,
-                s.rhs,
-                p,
-                tol=self.tolerance,
-                maxiter=self.max_iterations,
-                M=aslinearoperator(self.inv_diag),
-                check_every=10,
-                run=False,
-            )
-        it, res, atol = self._solver()
-        self.iterations = int(it)
-        self.converged = bool(res <= atol)
+        self.start(p)
+        self.iterations = int(self.iters.numpy()[0])
+        sc = self.scalars.numpy()
+        self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
 
 
 PRESSURE_SOLVERS = {cls.name: cls for cls in (JacobiSolver, CGSolver)}
