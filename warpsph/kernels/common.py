@@ -36,6 +36,8 @@ class SPHParams:
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
+    div_r0: float  # div r of a particle inside a lattice at rest (2 up to the kernel's quadrature error) [-]
+    density_relaxation: float  # gamma of the particle-density source term of the PPE (0: off) [-]
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle

@@ -50,6 +50,7 @@ def assemble_pairs(
     kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
     dummy_wall: wp.array(dtype=wp.int32),
+    div_r: wp.array(dtype=float),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
@@ -89,8 +90,12 @@ def assemble_pairs(
     div = float(0.0)
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
     grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the warm-start pressure
+    near_surface = int(0)
     for k in range(n):
         j = neighbor(nbr, i, k, cap)
+        if j < params.n_fluid:
+            if row_type[j] != ROW_UNKNOWN:
+                near_surface = 1
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
@@ -121,7 +126,11 @@ def assemble_pairs(
         column[i * cap + k] = col
     pdiag[i] = d
     div_v[i] = div
-    prhs[i] = rhs - params.rho * div / dt[0] + wp.dot(c_i, grad_p)
+    density = float(0.0)
+    if i < params.n_fluid and near_surface == 0:
+        # compression (div r above its lattice value) acts as a divergence to remove within the step
+        density = params.density_relaxation * params.rho * (div_r[i] / params.div_r0 - 1.0) / (dt[0] * dt[0])
+    prhs[i] = rhs - params.rho * div / dt[0] + wp.dot(c_i, grad_p) + density
 
 
 @wp.kernel

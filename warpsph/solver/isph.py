@@ -132,7 +132,7 @@ class ISPHSolver:
         self._launch(
             ppe.assemble_pairs,
             m.n,
-            [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
+            [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.div_r, self.corr, self.nbr, self.nbr_count,
              self.wall_force, self.dt, m.params],
             [sy.weight, sy.column, sy.pdiag, sy.prhs, sy.div_v],
         )
