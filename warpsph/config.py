@@ -96,6 +96,7 @@ class Solver(_Table):
     kernel_correction: bool = True                        # renormalise kernel gradients
     free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
     max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
+    wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] PPE solves a step, each followed by the walls' Neumann update
 
 
 class _Probe(_Table, tag_field="kind"):

@@ -83,8 +83,6 @@ class Model:
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
-        prm.div_r0 = lattice_div_r(case.particles.support_ratio)
-        prm.density_relaxation = float(__import__("os").environ.get("WSPH_GAMMA", "0.0"))
         prm.n_fluid = self.n_fluid
         prm.n_rows = self.n_rows
         prm.max_neighbors = case.particles.max_neighbors
@@ -94,15 +92,3 @@ class Model:
         """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
         return State(self._initial.x, self._initial.p, self.device)
 
-
-def lattice_div_r(support_ratio: float) -> float:
-    """div r = sum_j V_j (x_j - x_i).grad W_ij of a particle inside a square lattice (2 up to the
-    kernel's quadrature error: 1.948 at support ratio 2.6)."""
-    k = np.arange(-int(support_ratio) - 1, int(support_ratio) + 2)
-    gx, gy = np.meshgrid(k, k)
-    r = np.hypot(gx, gy).ravel() / support_ratio  # q = r / h
-    r = r[(r > 0) & (r < 1)]
-    # with dx = 1: V = 1, h = support_ratio, (x_j - x_i).grad_i W = -r dW/dr
-    w0 = 7.0 / (math.pi * support_ratio**2)
-    dw = -20.0 * w0 * r * (1 - r) ** 3 / support_ratio
-    return float(np.sum(-(r * support_ratio) * dw))

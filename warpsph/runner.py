@@ -104,9 +104,9 @@ class Simulation:
                 on_chunk(self)
 
     def _check_pressure_solve(self):
-        pr = self.solver.pressure
-        self.ppe_iterations.append(pr.iterations)
-        self.unconverged_run = 0 if pr.converged else self.unconverged_run + 1
+        so = self.solver
+        self.ppe_iterations.append(so.pressure_iterations)
+        self.unconverged_run = 0 if so.pressure_converged else self.unconverged_run + 1
         if self.unconverged_run >= self.case.guards.max_unconverged_steps:
             self._trip(
                 f"pressure solve did not converge for {self.unconverged_run} steps in a row "

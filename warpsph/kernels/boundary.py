@@ -1,8 +1,8 @@
 """Wall and dummy particles: their pressure (the Neumann condition, paper Eq. 18) and velocity.
 
 The pressure gradient at a wall is ``grad p = rho (g - dV_wall/dt)`` (viscous term neglected, as the
-paper suggests). Submerged wall particles are unknowns of the pressure solve and dummies are tied
-to them by Eq. 18 inside it (``ppe.py``); walls above the surface count as air (p = 0).
+paper suggests). Submerged wall particles take it from their fluid neighbours, dummies from their
+wall particle (Eq. 18); walls above the surface count as air (p = 0).
 """
 
 import warp as wp
@@ -16,6 +16,7 @@ wp.set_module_options({"enable_backward": False})
 def extrapolate_wall_pressure(
     x: wp.array(dtype=wp.vec2),
     kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
@@ -25,9 +26,14 @@ def extrapolate_wall_pressure(
 ):
     """p_wall = sum_j W_wj (p_j + rho (g - a).(x_w - x_j)) / sum_j W_wj over fluid j [Pa].
 
-    Launch over the wall particles (n_fluid <= i < n_rows): the warm start of the first solve.
+    Launch over the wall particles (n_fluid <= i < n_rows). A wall above the free surface counts
+    as air: p = 0. Below it, the hydrostatic extension carries on linearly across the surface level,
+    so the surface particles beside the wall see the same linear field as those in mid-tank.
     """
     i = params.n_fluid + wp.tid()
+    if row_type[i] != ROW_UNKNOWN:
+        p[i] = 0.0
+        return
     x_i = x[i]
     f = wall_force[0]
     num = float(0.0)

@@ -14,10 +14,10 @@ FLUID = wp.constant(0)
 WALL = wp.constant(1)
 DUMMY = wp.constant(2)
 
-# Pressure-equation row types (per fluid or wall particle)
-ROW_UNKNOWN = wp.constant(0)  # pressure solved by the PPE (inner fluid, wetted wall)
+# Row types (per fluid or wall particle, in row_type)
+ROW_UNKNOWN = wp.constant(0)  # fluid: pressure solved by the PPE; wall: submerged
 ROW_ZERO = wp.constant(1)  # Dirichlet p = 0: a free-surface particle
-ROW_KNOWN = wp.constant(2)  # a wall particle above the free surface (p = 0, left out as air)
+ROW_KNOWN = wp.constant(2)  # wall: above the free surface (p = 0, left out as air)
 
 
 @wp.struct
@@ -36,8 +36,6 @@ class SPHParams:
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
-    div_r0: float  # div r of a particle inside a lattice at rest (2 up to the kernel's quadrature error) [-]
-    density_relaxation: float  # gamma of the particle-density source term of the PPE (0: off) [-]
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle

@@ -1,184 +1,97 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-Unknowns: the pressures of the inner fluid particles and of the submerged wall particles (the PPE
-"rows"). Free-surface particles are Dirichlet (p = 0); walls above the free surface, and their
-dummies, count as air and are left out (``common.is_air``). A dummy particle is tied to its wall particle by the
-Neumann condition of Eq. 18, ``p_d = p_w + o_d`` with ``o_d = rho (g - a_wall).(x_d - x_w)``,
-imposed implicitly: ``p_d`` is replaced by ``p_w + o_d`` everywhere.
+Unknowns: the pressures of the inner fluid particles. Free-surface particles are Dirichlet (p = 0).
+Wall and dummy particles carry known pressures: the Neumann condition, set from the fluid by
+``boundary.extrapolate_wall_pressure`` (walls) and Eq. 18 (dummies); the solver alternates a solve and
+that update a few times a step (``[solver] wall_iterations``), so the walls follow the fluid within
+the step. Walls above the free surface count as air and are left out (``common.is_air``).
 
-For every particle i the pair terms are ``a_ij (p_i - p_j)`` with
-``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0``; ``B`` is ``B_i`` (the paper's form, not symmetric:
-Jacobi) or ``(B_i + B_j)/2`` (symmetric: the form CG needs). The equation of a wall row is its own
-equation plus those of its dummies: the discrete Poisson equation over the wall's strip of solid.
-This is the stationarity condition of ``sum_pairs a_ij (p_i - p_j)^2 / 2 - sum b_i p_i`` with the
-constraint substituted, so the symmetric form stays symmetric positive-definite, and the wall
-pressure, not lagged, follows the fluid within the same solve.
+For each fluid row i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
+``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``.
+``B`` is ``B_i`` (the paper's form, not symmetric: Jacobi) or ``(B_i + B_j)/2`` (symmetric
+positive-definite: the form CG needs); known neighbours move ``a_ij p_j`` to the right-hand side.
 
-Linear consistency: with a truncated support (under a free surface, the outer dummy row) the pair
-sum does not vanish on a linear field, ``sum_j a_ij (p_i - p_j) = c_i . grad p`` with
-``c_i = sum_j a_ij x_ij``, and hydrostatics would sag. Each particle's right-hand side therefore
-carries ``c_i . <grad p>_i`` of the warm-start pressure (a lagged correction that keeps ``A``
-symmetric and makes hydrostatics an exact discrete solution).
+Linear consistency: with a truncated support (rows under the free surface) the pair sum does not
+vanish on a linear field, ``sum_j a_ij (p_i - p_j) = c_i . grad p`` with ``c_i = sum_j a_ij x_ij``,
+and hydrostatics would sag (measured: the surface sank 4 % of the depth in a second). The right-hand
+side therefore carries ``c_i . <grad p>_i`` of the current pressure (updated with the walls), which
+keeps ``A`` symmetric and makes hydrostatics an exact discrete solution.
 
-Storage, per particle (all n) and per neighbour slot: ``weight`` a_ij of an unknown coupling (0
-otherwise) and ``column`` (the row that carries j's pressure); per particle ``pdiag`` and ``prhs``,
-summed into their row by the matvec.
+Storage: ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slot of the fluid
+(n_fluid * max_neighbors,); ``diag`` and ``rhs`` [Pa/m^2] per fluid row.
 """
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor, row_of
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.func
-def neumann_offset(
-    j: int, x: wp.array(dtype=wp.vec2), dummy_wall: wp.array(dtype=wp.int32), f: wp.vec2, params: SPHParams
-):
-    """o_j [Pa]: p_j = p_row(j) + o_j (zero for fluid and wall particles)."""
-    if j >= params.n_rows:
-        return params.rho * wp.dot(f, x[j] - x[dummy_wall[j - params.n_rows]])
-    return 0.0
-
-
 @wp.kernel
-def assemble_pairs(
+def assemble_ppe(
     x: wp.array(dtype=wp.vec2),
     v_star: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
     kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
     dummy_wall: wp.array(dtype=wp.int32),
-    div_r: wp.array(dtype=float),
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
     dt: wp.array(dtype=float),
     params: SPHParams,
     # outputs
     weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
-    pdiag: wp.array(dtype=float),
-    prhs: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
+    rhs: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
 ):
-    """Pair weights and the particle's share of its row's diagonal and right-hand side [Pa/m^2].
-
-    Launch over all particles. Particles whose row is not an unknown contribute nothing.
-    """
+    """Weights, diagonal, right-hand side [Pa/m^2] and div V* [1/s] of each fluid row (i < n_fluid)."""
     i = wp.tid()
     cap = params.max_neighbors
     n = nbr_count[i]
-    r_i = row_of(i, dummy_wall, params)
-    if row_type[r_i] != ROW_UNKNOWN:
+    if row_type[i] != ROW_UNKNOWN:
         for k in range(n):
             weight[i * cap + k] = 0.0
-        pdiag[i] = 0.0
-        prhs[i] = 0.0
+        diag[i] = 1.0
+        rhs[i] = 0.0
         div_v[i] = 0.0
         return
-    f = wall_force[0]
     x_i = x[i]
     v_i = v_star[i]
     p_i = p[i]
     b_i = corr[i]
-    o_i = neumann_offset(i, x, dummy_wall, f, params)
     d = float(0.0)
-    rhs = float(0.0)
+    b = float(0.0)
     div = float(0.0)
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
-    grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the warm-start pressure
-    near_surface = int(0)
+    grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the current pressure
     for k in range(n):
         j = neighbor(nbr, i, k, cap)
-        if j < params.n_fluid:
-            if row_type[j] != ROW_UNKNOWN:
-                near_surface = 1
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
-        col = int(-1)
         if r_ij < params.h and r_ij > 0.0 and not is_air(j, kind, row_type, dummy_wall, params):
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
             grad_p += (params.vol * (p[j] - p_i)) * grad_w_ij
-            if params.symmetric_laplacian != 0:
+            if params.symmetric_laplacian != 0 and j < params.n_fluid:
                 grad_w_ij = 0.5 * (b_i + corr[j]) * grad_w
             e_ij = x_ij / r_ij
             a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
             c_i += a_ij * x_ij
-            r_j = row_of(j, dummy_wall, params)
-            o_j = neumann_offset(j, x, dummy_wall, f, params)
-            if r_j == r_i:
-                rhs += a_ij * (o_j - o_i)  # a dummy and its own wall: a constant
-            elif row_type[r_j] == ROW_UNKNOWN:
-                d += a_ij
-                rhs += a_ij * (o_j - o_i)
+            d += a_ij
+            if kind[j] != FLUID:
+                b += a_ij * p[j]  # wall or dummy: known
+            elif row_type[j] == ROW_UNKNOWN:
                 w = a_ij
-                col = r_j
-            else:  # a free-surface particle: p = 0
-                d += a_ij
-                rhs -= a_ij * o_i
+            # a free-surface neighbour has p = 0: it adds to the diagonal only
         weight[i * cap + k] = w
-        column[i * cap + k] = col
-    pdiag[i] = d
-    div_v[i] = div
-    density = float(0.0)
-    if i < params.n_fluid and near_surface == 0:
-        # compression (div r above its lattice value) acts as a divergence to remove within the step
-        density = params.density_relaxation * params.rho * (div_r[i] / params.div_r0 - 1.0) / (dt[0] * dt[0])
-    prhs[i] = rhs - params.rho * div / dt[0] + wp.dot(c_i, grad_p) + density
-
-
-@wp.kernel
-def sum_rows(
-    pdiag: wp.array(dtype=float),
-    prhs: wp.array(dtype=float),
-    row_type: wp.array(dtype=wp.int32),
-    wall_dummy_start: wp.array(dtype=wp.int32),
-    wall_dummies: wp.array(dtype=wp.int32),
-    params: SPHParams,
-    # outputs
-    diag: wp.array(dtype=float),
-    rhs: wp.array(dtype=float),
-):
-    """diag and rhs of each row (i < n_rows): its own share plus its dummies'. Known rows: identity."""
-    i = wp.tid()
-    if row_type[i] != ROW_UNKNOWN:
-        diag[i] = 1.0
-        rhs[i] = 0.0  # free surface, or a wall above it
-        return
-    d = pdiag[i]
-    b = prhs[i]
-    if i >= params.n_fluid:
-        w = i - params.n_fluid
-        for q in range(wall_dummy_start[w], wall_dummy_start[w + 1]):
-            k = wall_dummies[q]
-            d += pdiag[k]
-            b += prhs[k]
     diag[i] = d
-    rhs[i] = b
-
-
-@wp.func
-def coupling_sum(
-    i: int,
-    x: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    cap: int,
-):
-    """sum over the slots of particle i of a_ij x_row(j) (unknown couplings only)."""
-    s = float(0.0)
-    for k in range(nbr_count[i]):
-        w = weight[i * cap + k]
-        if w != 0.0:
-            s += w * x[column[i * cap + k]]
-    return s
+    div_v[i] = div
+    rhs[i] = b - params.rho * div / dt[0] + wp.dot(c_i, grad_p)
 
 
 @wp.func
@@ -186,19 +99,17 @@ def row_coupling(
     i: int,
     x: wp.array(dtype=float),
     weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_dummy_start: wp.array(dtype=wp.int32),
-    wall_dummies: wp.array(dtype=wp.int32),
     params: SPHParams,
 ):
-    """Off-diagonal part of row i applied to x: its own slots and, for a wall, its dummies'."""
+    """sum_j a_ij x_j over the unknown neighbours of row i."""
     cap = params.max_neighbors
-    s = coupling_sum(i, x, weight, column, nbr_count, cap)
-    if i >= params.n_fluid:
-        w = i - params.n_fluid
-        for q in range(wall_dummy_start[w], wall_dummy_start[w + 1]):
-            s += coupling_sum(wall_dummies[q], x, weight, column, nbr_count, cap)
+    s = float(0.0)
+    for k in range(nbr_count[i]):
+        w = weight[i * cap + k]
+        if w != 0.0:
+            s += w * x[nbr[i * cap + k]]
     return s
 
 
@@ -206,10 +117,8 @@ def row_coupling(
 def ppe_matvec(
     diag: wp.array(dtype=float),
     weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_dummy_start: wp.array(dtype=wp.int32),
-    wall_dummies: wp.array(dtype=wp.int32),
     params: SPHParams,
     x: wp.array(dtype=float),
     y: wp.array(dtype=float),
@@ -218,9 +127,9 @@ def ppe_matvec(
     # outputs
     z: wp.array(dtype=float),
 ):
-    """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_rows."""
+    """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_fluid."""
     i = wp.tid()
-    s = diag[i] * x[i] - row_coupling(i, x, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
+    s = diag[i] * x[i] - row_coupling(i, x, weight, nbr, nbr_count, params)
     r = alpha * s
     if beta != 0.0:
         r += beta * y[i]
@@ -232,10 +141,8 @@ def jacobi_sweep(
     diag: wp.array(dtype=float),
     rhs: wp.array(dtype=float),
     weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_dummy_start: wp.array(dtype=wp.int32),
-    wall_dummies: wp.array(dtype=wp.int32),
     params: SPHParams,
     p_in: wp.array(dtype=float),
     omega: float,
@@ -249,7 +156,7 @@ def jacobi_sweep(
     if go[0] == 0:
         return
     i = wp.tid()
-    s = rhs[i] + row_coupling(i, p_in, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
+    s = rhs[i] + row_coupling(i, p_in, weight, nbr, nbr_count, params)
     p_i = p_in[i]
     r = s - diag[i] * p_i
     wp.atomic_add(scalars, slot, r * r)
@@ -325,10 +232,8 @@ def cg_start(
 def cg_matvec_dot(
     diag: wp.array(dtype=float),
     weight: wp.array(dtype=float),
-    column: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_dummy_start: wp.array(dtype=wp.int32),
-    wall_dummies: wp.array(dtype=wp.int32),
     params: SPHParams,
     d: wp.array(dtype=float),
     go: wp.array(dtype=wp.int32),
@@ -340,7 +245,7 @@ def cg_matvec_dot(
     if go[0] == 0:
         return
     i = wp.tid()
-    a = diag[i] * d[i] - row_coupling(i, d, weight, column, nbr_count, wall_dummy_start, wall_dummies, params)
+    a = diag[i] * d[i] - row_coupling(i, d, weight, nbr, nbr_count, params)
     ad[i] = a
     wp.atomic_add(scalars, 1, d[i] * a)
 

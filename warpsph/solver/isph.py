@@ -1,8 +1,8 @@
 """The improved ISPH time step (Shamsoddini 2018), one stage per kernel launch.
 
 Per step, as in the paper: neighbours -> geometry (B, div r, free surface) -> shifting with Taylor
-correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation (fluid, submerged walls
-and, tied to them by the Neumann condition of Eq. 18, their dummies) -> velocity correction and drift. Shifting runs at the start of a step, on
+correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation for the fluid, alternated
+with the walls' and dummies' Neumann pressure (Eq. 18) -> velocity correction and drift. Shifting runs at the start of a step, on
 that step's fresh neighbour lists, rather than at the end of the previous one: the same sequence of
 operations with one neighbour search per step instead of two.
 """
@@ -60,6 +60,9 @@ class ISPHSolver:
         self.sps = cs.turbulence == "sps"
         self.shift = cs.shifting > 0.0
         self._views = None
+        self.wall_iterations = cs.wall_iterations
+        self.pressure_iterations = 0
+        self.pressure_converged = True
 
     def _launch(self, kernel, dim, inputs, outputs=()):
         if dim > 0:
@@ -125,25 +128,26 @@ class ISPHSolver:
         self._launch(boundary.dummy_intermediate_velocity, m.n_dummy, [m.dummy_wall, m.params], [self.v_star])
 
     def solve_pressure(self, s: State):
+        """Alternate the PPE solve for the fluid with the wall update from the fluid (Neumann), so
+        that walls and dummies follow the fluid within the step; ``pressure_iterations`` sums them."""
         m = self.model
         sy = self.system
-        p_rows = self._row_pressure(s)
-        self._launch(boundary.zero_known_rows, m.n_rows, [self.row_type], [p_rows])
-        self._launch(
-            ppe.assemble_pairs,
-            m.n,
-            [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.div_r, self.corr, self.nbr, self.nbr_count,
-             self.wall_force, self.dt, m.params],
-            [sy.weight, sy.column, sy.pdiag, sy.prhs, sy.div_v],
-        )
-        self._launch(
-            ppe.sum_rows,
-            m.n_rows,
-            [sy.pdiag, sy.prhs, self.row_type, m.wall_dummy_start, m.wall_dummies, m.params],
-            [sy.diag, sy.rhs],
-        )
-        self.pressure.solve(p_rows)
-        self.update_dummy_pressure(s)
+        p_fluid = self._fluid_pressure(s)
+        self._launch(boundary.zero_known_rows, m.n_fluid, [self.row_type], [p_fluid])
+        self.pressure_iterations = 0
+        self.pressure_converged = True
+        for _ in range(self.wall_iterations):
+            self._launch(
+                ppe.assemble_ppe,
+                m.n_fluid,
+                [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
+                 self.dt, m.params],
+                [sy.weight, sy.diag, sy.rhs, sy.div_v],
+            )
+            self.pressure.solve(p_fluid)
+            self.pressure_iterations += self.pressure.iterations
+            self.pressure_converged &= self.pressure.converged
+            self.update_boundary_pressure(s)
 
     def correct(self, s: State):
         m = self.model
@@ -161,20 +165,16 @@ class ISPHSolver:
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
-    def update_dummy_pressure(self, s: State):
-        m = self.model
-        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
-
-    def extrapolate_wall_pressure(self, s: State):
-        """Walls from the fluid, then dummies from their walls: the warm start of the first solve."""
+    def update_boundary_pressure(self, s: State):
+        """Submerged walls from the fluid (air walls: 0), then every dummy from its wall (Eq. 18)."""
         m = self.model
         self._launch(
             boundary.extrapolate_wall_pressure,
             m.n_wall,
-            [s.x, m.kind, self.nbr, self.nbr_count, self.wall_force, m.params],
+            [s.x, m.kind, self.row_type, self.nbr, self.nbr_count, self.wall_force, m.params],
             [s.p],
         )
-        self.update_dummy_pressure(s)
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
     def step(self, s: State, dt: float) -> None:
         """Advance s by dt [s] in place. No host synchronisation (CG's residual checks aside)."""
@@ -192,12 +192,12 @@ class ISPHSolver:
     def prepare(self, s: State) -> None:
         """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
         self.find_neighbors(s)
-        self.extrapolate_wall_pressure(s)
         self.compute_geometry(s)
+        self.update_boundary_pressure(s)
 
-    def _row_pressure(self, s: State):
+    def _fluid_pressure(self, s: State):
         if self._views is None or self._views[0] is not s.p:
-            self._views = (s.p, s.p[: self.model.n_rows])
+            self._views = (s.p, s.p[: self.model.n_fluid])
         return self._views[1]
 
     # -- diagnostics (host reads: between steps only) -----------------------------------------

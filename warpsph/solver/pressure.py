@@ -12,28 +12,24 @@ from ..kernels import ppe
 
 
 class PPESystem:
-    """The assembled PPE of one step: storage shared by the assembly kernels and the solvers.
+    """The assembled PPE of one solve: storage shared by the assembly kernel and the solvers.
 
-    Per particle (n) and slot (n * max_neighbors): ``weight``, ``column``; per particle ``pdiag``,
-    ``prhs`` [Pa/m^2], ``div_v`` [1/s]; per row (n_rows): ``diag`` A_ii and ``rhs`` b [Pa/m^2].
+    ``weight`` a_ij per neighbour slot of the fluid (n_fluid * max_neighbors,); per fluid row:
+    ``diag`` A_ii, ``rhs`` b [Pa/m^2], ``div_v`` div V* [1/s].
     """
 
     def __init__(self, model, nbr, nbr_count):
-        d, n, cap = model.device, model.n, model.params.max_neighbors
-        self.model, self.device, self.n_rows = model, d, model.n_rows
+        d, nf, cap = model.device, model.n_fluid, model.params.max_neighbors
+        self.model, self.device, self.n_rows = model, d, nf
         self.nbr, self.nbr_count = nbr, nbr_count
-        self.weight = wp.zeros(n * cap, dtype=float, device=d)
-        self.column = wp.zeros(n * cap, dtype=wp.int32, device=d)
-        self.pdiag = wp.zeros(n, dtype=float, device=d)
-        self.prhs = wp.zeros(n, dtype=float, device=d)
-        self.div_v = wp.zeros(n, dtype=float, device=d)
-        self.diag = wp.zeros(model.n_rows, dtype=float, device=d)
-        self.rhs = wp.zeros(model.n_rows, dtype=float, device=d)
+        self.weight = wp.zeros(nf * cap, dtype=float, device=d)
+        self.diag = wp.zeros(nf, dtype=float, device=d)
+        self.rhs = wp.zeros(nf, dtype=float, device=d)
+        self.div_v = wp.zeros(nf, dtype=float, device=d)
 
     def structure(self):
         """The arrays every row operation needs, in kernel argument order."""
-        m = self.model
-        return [self.weight, self.column, self.nbr_count, m.wall_dummy_start, m.wall_dummies, m.params]
+        return [self.weight, self.nbr, self.nbr_count, self.model.params]
 
     def matvec(self, x, y, z, alpha, beta):
         """z = alpha A x + beta y."""
