@@ -132,3 +132,15 @@ def zero_known_rows(row_type: wp.array(dtype=wp.int32), p: wp.array(dtype=float)
     i = wp.tid()
     if row_type[i] != ROW_UNKNOWN:
         p[i] = 0.0
+
+
+@wp.kernel
+def clamp_negative_pressure(p: wp.array(dtype=float)):
+    """p = max(p, 0) on the fluid [Pa]: the liquid takes no tension (no cavitation model).
+
+    Without it a thinning, fast film (the dam-break toe) solves to large negative pressures that
+    pull it into the bottom wall and then blow up (measured: -1.4 kPa at the toe at t = 0.105 s, a
+    blow-up at 0.14 s with 59 kPa spikes).
+    """
+    i = wp.tid()
+    p[i] = wp.max(p[i], 0.0)

@@ -54,8 +54,6 @@ def moment_matrix(
 @wp.kernel
 def detect_free_surface(
     x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     params: SPHParams,
@@ -63,14 +61,31 @@ def detect_free_surface(
     div_r: wp.array(dtype=float),
     row_type: wp.array(dtype=wp.int32),
 ):
-    """Fluid particles (i < n_fluid): div r [-] and ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN."""
+    """Fluid particles (i < n_fluid): div r [-] and ROW_ZERO (free surface, p = 0) or ROW_UNKNOWN.
+
+    div r < fs_threshold marks a surface, but also a small void inside the fluid (four neighbours
+    missing around a particle give div r = 1.04): a p = 0 particle there blows the flow up (seen in
+    the dam break at t = 0.136 s, a 20 kPa spike around one). A surface is one-sided, so it also
+    needs a colour-function gradient |sum_j V_j grad W_ij| h above 0.3 (top row of a lattice: 1.18;
+    symmetric voids: 0), unless the particle is nearly isolated (div r < 0.9: spray, thin jets).
+    """
     i = wp.tid()
-    m = moment_matrix(i, x, kind, row_type, dummy_wall, nbr, nbr_count, 0, params)
-    div = -(m[0, 0] + m[1, 1])
+    x_i = x[i]
+    div = float(0.0)
+    grad_c = wp.vec2(0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params.max_neighbors)
+        x_ij = x_i - x[j]
+        r_ij = wp.length(x_ij)
+        if r_ij < params.h:
+            g = params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            div -= wp.dot(x_ij, g)
+            grad_c += g
     div_r[i] = div
     rt = ROW_UNKNOWN
     if div < params.fs_threshold:
-        rt = ROW_ZERO
+        if div < 0.9 or wp.length(grad_c) * params.h > 0.3:
+            rt = ROW_ZERO
     row_type[i] = rt
 
 

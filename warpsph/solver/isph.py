@@ -61,6 +61,7 @@ class ISPHSolver:
         self.shift = cs.shifting > 0.0
         self._views = None
         self.wall_iterations = cs.wall_iterations
+        self.clamp = __import__("os").environ.get("WSPH_CLAMP", "1") == "1"
         self.pressure_iterations = 0
         self.pressure_converged = True
 
@@ -90,7 +91,7 @@ class ISPHSolver:
         m = self.model
         nl = [self.nbr, self.nbr_count]
         self._launch(
-            geometry.detect_free_surface, m.n_fluid, [s.x, m.kind, m.dummy_wall, *nl, m.params],
+            geometry.detect_free_surface, m.n_fluid, [s.x, *nl, m.params],
             [self.div_r, self.row_type],
         )
         self._launch(geometry.classify_walls, m.n_wall, [s.x, m.kind, *nl, self.wall_force, m.params], [self.row_type])
@@ -145,6 +146,8 @@ class ISPHSolver:
                 [sy.weight, sy.diag, sy.rhs, sy.div_v],
             )
             self.pressure.solve(p_fluid)
+            if self.clamp:
+                self._launch(boundary.clamp_negative_pressure, m.n_fluid, [], [p_fluid])
             self.pressure_iterations += self.pressure.iterations
             self.pressure_converged &= self.pressure.converged
             self.update_boundary_pressure(s)
