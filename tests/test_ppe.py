@@ -34,10 +34,10 @@ def _apply(sim, x):
 
 def test_cg_operator_is_spd(wp):
     sim = _assembled("cg")
-    sim.solver.solve_pressure(sim.state)  # assembles, then solves
+    sim.solver.assemble_pressure(sim.state)
     rng = np.random.default_rng(1)
     n = sim.solver.system.n_rows
-    unknown = sim.solver.row_type.numpy() == 0
+    unknown = sim.solver.row_type.numpy()[:n] == 0
     for _ in range(3):
         x, y = rng.standard_normal(n), rng.standard_normal(n)
         x[~unknown] = y[~unknown] = 0.0  # identity rows are decoupled
@@ -52,8 +52,9 @@ def test_solver_reaches_tolerance(wp, pressure):
     sim = _assembled(pressure, tol=tol, max_iterations=20000)
     p = sim.state.p
     p.zero_()  # a cold start: the solver has all the work to do
-    sim.solver.solve_pressure(sim.state)
+    sim.solver.assemble_pressure(sim.state)
     solver = sim.solver.pressure
+    solver.solve(p[: sim.model.n_fluid])
     assert solver.converged and solver.iterations > 1
     b = sim.solver.system.rhs.numpy().astype(np.float64)
     x = p.numpy()[: sim.solver.system.n_rows].astype(np.float64)
@@ -62,9 +63,8 @@ def test_solver_reaches_tolerance(wp, pressure):
 
 
 def test_jacobi_and_cg_agree(wp):
-    """Ten steps of a collapsing column from the hydrostatic start: the lagged consistency term of the
-    right-hand side has settled (it needs a few steps from a cold start), and the two solvers, on
-    their two Laplacians (pair-averaged B for CG, the paper's B_i for Jacobi), give one pressure."""
+    """Ten steps of a collapsing column from the hydrostatic start: the two solvers, on their two
+    Laplacians (pair-averaged B for CG, the paper's B_i for Jacobi), give one pressure field."""
     from warpsph.runner import Simulation
 
     result = {}

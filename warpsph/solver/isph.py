@@ -61,7 +61,6 @@ class ISPHSolver:
         self.shift = cs.shifting > 0.0
         self._views = None
         self.wall_iterations = cs.wall_iterations
-        self.clamp = __import__("os").environ.get("WSPH_CLAMP", "1") == "1"
         self.pressure_iterations = 0
         self.pressure_converged = True
 
@@ -132,25 +131,28 @@ class ISPHSolver:
         """Alternate the PPE solve for the fluid with the wall update from the fluid (Neumann), so
         that walls and dummies follow the fluid within the step; ``pressure_iterations`` sums them."""
         m = self.model
-        sy = self.system
         p_fluid = self._fluid_pressure(s)
         self._launch(boundary.zero_known_rows, m.n_fluid, [self.row_type], [p_fluid])
         self.pressure_iterations = 0
         self.pressure_converged = True
         for _ in range(self.wall_iterations):
-            self._launch(
-                ppe.assemble_ppe,
-                m.n_fluid,
-                [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
-                 self.dt, m.params],
-                [sy.weight, sy.diag, sy.rhs, sy.div_v],
-            )
+            self.assemble_pressure(s)
             self.pressure.solve(p_fluid)
-            if self.clamp:
-                self._launch(boundary.clamp_negative_pressure, m.n_fluid, [], [p_fluid])
+            self._launch(boundary.clamp_negative_pressure, m.n_fluid, [], [p_fluid])
             self.pressure_iterations += self.pressure.iterations
             self.pressure_converged &= self.pressure.converged
             self.update_boundary_pressure(s)
+
+    def assemble_pressure(self, s: State):
+        """The PPE for the fluid with the walls' current pressure (system: weights, diag, rhs)."""
+        m, sy = self.model, self.system
+        self._launch(
+            ppe.assemble_ppe,
+            m.n_fluid,
+            [s.x, self.v_star, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
+             self.dt, m.params],
+            [sy.weight, sy.diag, sy.rhs, sy.div_v],
+        )
 
     def correct(self, s: State):
         m = self.model
