@@ -92,3 +92,4 @@ class Model:
         """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
         return State(self._initial.x, self._initial.p, self.device)
 
+
