@@ -73,31 +73,36 @@ def keep_inside_tank(
     v: wp.array(dtype=wp.vec2),
     contacts: wp.array(dtype=wp.int32),
 ):
-    """Impermeability backstop: a fluid particle closer than dx/4 to a tank wall is put back at dx/4
-    and loses its velocity into the wall [m, m/s]. contacts[0] counts these events.
+    """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than the lattice puts it
+    (dx/2) loses its velocity into the wall; one nearer than dx/4 is put back at dx/4. contacts[0]
+    counts the particles put back.
 
-    The pressure solve keeps particles off the walls; a thin, fast film (the dam-break toe, where
-    every particle is a free-surface particle and carries no divergence constraint) can still be
-    driven into the wall row in a few steps. The count goes into summary.json.
+    The pressure solve keeps the inner fluid off the walls, but a free-surface particle carries no
+    divergence constraint: a thin, fast film (the dam-break toe) falls onto the bottom with nothing
+    to stop it but hydrostatic support. The count goes into summary.json.
     """
     i = wp.tid()
     q = x_new[i] - tank_offset[0]
     u = v[i]
+    near = 0.5 * params.dx
     gap = 0.25 * params.dx
     hit = int(0)
-    if q[0] < gap:
-        q = wp.vec2(gap, q[1])
+    if q[0] < near:
         u = wp.vec2(wp.max(u[0], 0.0), u[1])
-        hit = 1
-    if q[0] > tank_length - gap:
-        q = wp.vec2(tank_length - gap, q[1])
+        if q[0] < gap:
+            q = wp.vec2(gap, q[1])
+            hit = 1
+    if q[0] > tank_length - near:
         u = wp.vec2(wp.min(u[0], 0.0), u[1])
-        hit = 1
-    if q[1] < gap:
-        q = wp.vec2(q[0], gap)
+        if q[0] > tank_length - gap:
+            q = wp.vec2(tank_length - gap, q[1])
+            hit = 1
+    if q[1] < near:
         u = wp.vec2(u[0], wp.max(u[1], 0.0))
-        hit = 1
+        if q[1] < gap:
+            q = wp.vec2(q[0], gap)
+            hit = 1
+    x_new[i] = q + tank_offset[0]
+    v[i] = u
     if hit != 0:
-        x_new[i] = q + tank_offset[0]
-        v[i] = u
         wp.atomic_add(contacts, 0, 1)
