@@ -66,9 +66,18 @@ def main(argv=None) -> int:
 
 
 def _check(case, path) -> int:
-    from .builder import build_particles
+    """Validate without running: particle counts, time-step limits at rest, device memory."""
+    _device("cpu")
+    from .runner import Simulation
 
-    ps = build_particles(case)
+    sim = Simulation(case, "cpu")
+    m = sim.model
+    limits = sim.time_step_limits(0.0)
+    limits.pop("cfl", None)
+    mem = sim.device_bytes()
     print(f"{path}: valid")
-    print(f"particles: {ps.n_fluid} fluid, {ps.n_wall} wall, {ps.n_dummy} dummy ({ps.dummy_rows} dummy rows)")
+    print(f"particles: {m.n_fluid} fluid, {m.n_wall} wall, {m.n_dummy} dummy ({m.dummy_rows} dummy rows)")
+    print("time-step limits at rest: " + ", ".join(f"{k} {v:.3g} s" for k, v in limits.items())
+          + f"; and cfl {case.time.cfl:g} x dx / max speed while running")
+    print(f"device memory: {mem / 2**20:.1f} MiB in arrays ({mem / m.n:.0f} bytes a particle), plus the hash grid")
     return EXIT_OK

@@ -153,6 +153,15 @@ class Simulation:
         d["free_surface"] = fs
         return d
 
+    def device_bytes(self) -> int:
+        """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
+        total = 0
+        for obj in (self.model, self.state, self.solver, self.solver.system, self.solver.pressure, self.probes):
+            for value in vars(obj).values():
+                if isinstance(value, wp.array):
+                    total += value.capacity
+        return total
+
     def ppe_stats(self) -> dict:
         it = self.ppe_iterations
         return {
@@ -267,6 +276,7 @@ class Run:
             "wall_s_per_sim_s": wall / max(sim.state.t, 1e-12),
             **sim.ppe_stats(),
             "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
+            "device_bytes_per_particle": sim.device_bytes() / m.n,
             "pressure_solver": self.case.solver.pressure,
             "tolerance": self.case.solver.tolerance,
             "time_step_limits_at_rest": sim.time_step_limits(0.0),
