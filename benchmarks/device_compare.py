@@ -3,6 +3,9 @@
     python -m benchmarks.device_compare cases/still_tank.toml --devices cpu cuda --end 2.0 \
         --out benchmarks/results/still_tank_devices.json [--set KEY=VALUE ...]
 
+With ``--against RECORD.json`` the runs of a record made on another machine (a GPU host whose Warp
+has no CPU backend, say) join the comparison.
+
 Prints, per probe, the largest difference between devices (absolute and relative to the probe's
 range), wall time per device, and writes a JSON record (device names, particles, steps, wall time,
 probe histories). Runs that a guard stops are recorded with their diagnosis.
@@ -55,6 +58,7 @@ def main(argv=None) -> int:
     ap.add_argument("--end", type=float, default=None, help="simulated time [s] (default: the case's end)")
     ap.add_argument("--set", action="append", default=[], dest="overrides")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--against", default=None, help="a record written by --out elsewhere (another machine)")
     args = ap.parse_args(argv)
 
     import warp as wp
@@ -65,6 +69,9 @@ def main(argv=None) -> int:
     case = load_case(args.case, args.overrides)
     end = args.end or case.time.end
     records = [run_on(case, d, end) for d in args.devices]
+    if args.against:
+        with open(args.against) as f:
+            records += json.load(f)["runs"]
     for r in records:
         print(f"{r['device']:6s} {r['device_name']:28s} {r['fluid']:8d} fluid {r['steps']:6d} steps "
               f"{r['wall_s']:8.2f} s  PPE it {r['ppe_iterations_mean']:6.1f}  {r['status']}")
