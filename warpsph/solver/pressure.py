@@ -43,9 +43,13 @@ class PPESystem:
 
 
 class PressureSolver:
-    """Interface: ``solve(p)`` overwrites the row pressures p (shape (n_rows,)) with the solution.
+    """Interface: ``solve(p)`` overwrites the fluid pressures p (shape (n_rows,)) with the solution.
 
-    After a solve, ``iterations`` and ``converged`` describe it (host values).
+    Subclasses give ``_iterate()`` (one device-side iteration, a no-op once ``go[0]`` is 0). The shared
+    ``start(p)`` computes the warm start's residual r, M^-1 r and |b|^2, sets the stopping threshold
+    ``|b - A p| <= tolerance |b|`` and loops with ``wp.capture_while`` on the device flag ``go``: no host
+    reads, so inside a CUDA graph the loop runs without the host. After ``solve(p)``, ``iterations``
+    and ``converged`` describe it (host values: one read).
     """
 
     name = "base"
@@ -56,92 +60,23 @@ class PressureSolver:
         self.max_iterations = max_iterations
         self.iterations = 0
         self.converged = True
+        d, n = system.device, system.n_rows
+        self.r = wp.zeros(n, dtype=float, device=d)  # residual
+        self.z = wp.zeros(n, dtype=float, device=d)  # preconditioned residual (scratch for Jacobi)
+        self.d = wp.zeros(n, dtype=float, device=d)  # search direction (scratch for Jacobi)
+        self.ad = wp.zeros(n, dtype=float, device=d)  # A d (A p at the start)
+        self.scalars = wp.zeros(8, dtype=float, device=d)  # see ppe.CG_*
+        self.iters = wp.zeros(1, dtype=wp.int32, device=d)
+        self.go = wp.zeros(1, dtype=wp.int32, device=d)
+        self._p = None
 
-    def solve(self, p) -> None:
+    def _iterate(self):
         raise NotImplementedError
 
-
-class JacobiSolver(PressureSolver):
-    """Damped Jacobi sweeps (the paper's Eq. 9 is one sweep), in pairs, until
-    ``|b - A p| <= tolerance |b|``; the loop is ``wp.capture_while`` on a device flag, like CG's."""
-
-    name = "jacobi"
-
-    def __init__(self, system, tolerance, max_iterations, omega: float = 1.0, **options):
-        super().__init__(system, tolerance, max_iterations)
-        self.omega = omega
-        d = system.device
-        self.scratch = wp.zeros(system.n_rows, dtype=float, device=d)
-        self.ax = wp.zeros(system.n_rows, dtype=float, device=d)
-        self.r = wp.zeros(system.n_rows, dtype=float, device=d)
-        self.scalars = wp.zeros(8, dtype=float, device=d)
-        self.iters = wp.zeros(1, dtype=wp.int32, device=d)
-        self.go = wp.zeros(1, dtype=wp.int32, device=d)
-
-    def _iterate(self):
-        s, n, dev = self.system, self.system.n_rows, self.system.device
-        for src, dst, slot in ((self._p, self.scratch, 6), (self.scratch, self._p, 3)):
-            wp.launch(ppe.jacobi_sweep, dim=n,
-                      inputs=[s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
-                      outputs=[dst, self.scalars], device=dev)
-        wp.launch(ppe.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
-
     def start(self, p) -> None:
-        """Launch the whole solve (no host reads); p, shape (n_rows,), is the warm start and the result."""
+        """Launch the whole solve; p, shape (n_rows,), is the warm start and receives the result."""
         s, n, dev = self.system, self.system.n_rows, self.system.device
         self._p = p
-        self.scalars.zero_()
-        s.matvec(p, self.ax, self.ax, 1.0, 0.0)
-        # the initial residual and |b|^2, as CG's start computes them (d, z are scratch here)
-        wp.launch(ppe.cg_start, dim=n, inputs=[s.diag, s.rhs, self.ax], outputs=[self.r, self.scratch, self.scratch, self.scalars],
-                  device=dev)
-        wp.launch(ppe.cg_set_target, dim=1, inputs=[self.tolerance**2, self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
-        wp.capture_while(self.go, self._iterate)
-
-    def solve(self, p) -> None:
-        self.start(p)
-        self.iterations = int(self.iters.numpy()[0])
-        sc = self.scalars.numpy()
-        self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
-
-
-class CGSolver(PressureSolver):
-    """Conjugate gradients with a Jacobi (diagonal) preconditioner on the symmetric PPE operator.
-
-    Matrix-free (``ppe.row_coupling``), four launches an iteration, every scalar on the device; the
-    loop is ``wp.capture_while`` on a device flag, so inside a CUDA graph it runs without the host.
-    Converged when ``|b - A p| <= tolerance |b|`` (or ``max_iterations`` reached: not converged).
-    """
-
-    name = "cg"
-
-    def __init__(self, system, tolerance, max_iterations, **options):
-        super().__init__(system, tolerance, max_iterations)
-        d, n = system.device, system.n_rows
-        self.r = wp.zeros(n, dtype=float, device=d)
-        self.z = wp.zeros(n, dtype=float, device=d)
-        self.d = wp.zeros(n, dtype=float, device=d)
-        self.ad = wp.zeros(n, dtype=float, device=d)
-        self.scalars = wp.zeros(8, dtype=float, device=d)
-        self.iters = wp.zeros(1, dtype=wp.int32, device=d)
-        self.go = wp.zeros(1, dtype=wp.int32, device=d)
-
-    def _iterate(self):
-        s, n, dev = self.system, self.system.n_rows, self.system.device
-        wp.launch(ppe.cg_matvec_dot, dim=n, inputs=[s.diag, *s.structure(), self.d, self.go],
-                  outputs=[self.ad, self.scalars], device=dev)
-        wp.launch(ppe.cg_update_xr, dim=n, inputs=[s.diag, self.d, self.ad, self.go],
-                  outputs=[self._x, self.r, self.z, self.scalars], device=dev)
-        wp.launch(ppe.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
-        wp.launch(ppe.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
-
-    def start(self, p) -> None:
-        """Launch the whole solve (no host reads): p, shape (n_rows,), is the warm start and the result."""
-        s, n, dev = self.system, self.system.n_rows, self.system.device
-        self._x = p
         self.scalars.zero_()
         s.matvec(p, self.ad, self.ad, 1.0, 0.0)
         wp.launch(ppe.cg_start, dim=n, inputs=[s.diag, s.rhs, self.ad], outputs=[self.r, self.z, self.d, self.scalars],
@@ -155,6 +90,42 @@ class CGSolver(PressureSolver):
         self.iterations = int(self.iters.numpy()[0])
         sc = self.scalars.numpy()
         self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
+
+
+class JacobiSolver(PressureSolver):
+    """Damped Jacobi sweeps (the paper's Eq. 9 is one sweep), two an iteration of the loop."""
+
+    name = "jacobi"
+
+    def __init__(self, system, tolerance, max_iterations, omega: float = 1.0, **options):
+        super().__init__(system, tolerance, max_iterations)
+        self.omega = omega
+
+    def _iterate(self):
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        for src, dst, slot in ((self._p, self.z, 6), (self.z, self._p, 3)):
+            wp.launch(ppe.jacobi_sweep, dim=n,
+                      inputs=[s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
+                      outputs=[dst, self.scalars], device=dev)
+        wp.launch(ppe.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
+
+
+class CGSolver(PressureSolver):
+    """Conjugate gradients with a Jacobi (diagonal) preconditioner on the symmetric PPE operator:
+    matrix-free (``ppe.row_coupling``), four launches an iteration, every scalar on the device."""
+
+    name = "cg"
+
+    def _iterate(self):
+        s, n, dev = self.system, self.system.n_rows, self.system.device
+        wp.launch(ppe.cg_matvec_dot, dim=n, inputs=[s.diag, *s.structure(), self.d, self.go],
+                  outputs=[self.ad, self.scalars], device=dev)
+        wp.launch(ppe.cg_update_xr, dim=n, inputs=[s.diag, self.d, self.ad, self.go],
+                  outputs=[self._p, self.r, self.z, self.scalars], device=dev)
+        wp.launch(ppe.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
+        wp.launch(ppe.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
+                  outputs=[self.scalars, self.iters, self.go], device=dev)
 
 
 PRESSURE_SOLVERS = {cls.name: cls for cls in (JacobiSolver, CGSolver)}
