@@ -1,10 +1,9 @@
 """Koshizuka & Oka (1996) dam break: the front Z/a against T = t sqrt(2 g / a), within 5 % over
 T in [0.8, 3.0] (issue 2's criterion), at test size a / 20.
 
-Known failure (xfail, strict so that a fix shows up): the run does not yet survive to T = 3; fluid
-is driven into the bottom wall behind the toe (the wall backstop counts thousands of contacts) and
-the run blows up near T = 2.3 at a / 20 (T = 1.8 at a / 40). Up to T = 2 the front runs 8-10 %
-ahead of K&O's data. See the README, "Status".
+Known failure (xfail, strict so that a fix shows up): with the case's cfl = 1 the run completes, but
+the front runs ahead of K&O's data (measured at a/20, SPS: +5 % at T = 0.77, +10 % at 1.15, +8 % at
+1.94, +16 % at 2.72; at a/40 +6 to +17 %), like an inviscid front. See docs/dam_break.md.
 """
 
 import os
@@ -22,7 +21,7 @@ def _ko():
     return np.loadtxt(os.path.join(SHARED, "data", "koshizuka-oka-1996-front.csv"), delimiter=",", skiprows=2)
 
 
-@pytest.mark.xfail(strict=True, reason="dam break not yet stable to T = 3 (wall penetration behind the toe)")
+@pytest.mark.xfail(strict=True, reason="front 5-17 % ahead of Koshizuka & Oka (docs/dam_break.md)")
 def test_front_matches_koshizuka_oka(wp):
     from warpsph.config import load_case
     from warpsph.runner import Simulation
