@@ -291,6 +291,9 @@ def _check_finite(v: Any, tokens: list, source: str):
             _check_finite(x, tokens + [k], source)
 
 
+MAX_PARTICLES = 1e8  # about 80 GiB at ~830 bytes a particle: the largest card we run on
+
+
 def _check(c: Case, src: str):
     """Semantic (cross-field) checks, after the type/range checks of msgspec."""
     _check_finite(case_to_dict(c), [], src)
@@ -302,6 +305,11 @@ def _check(c: Case, src: str):
     if min(L, H) < 4 * dx * (1 - 1e-9):
         _fail(src, ["particles", "spacing"], dx, f"too coarse for tank {_fmt(L)} x {_fmt(H)} m "
               "(need at least 4 spacings across)")
+    rows = math.ceil(c.particles.support_ratio)
+    n_est = (L / dx + 2 * rows) * (H / dx + rows)
+    if n_est > MAX_PARTICLES:
+        _fail(src, ["particles", "spacing"], dx, f"gives about {n_est:.3g} particles for tank {_fmt(L)} x "
+              f"{_fmt(H)} m, more than the {MAX_PARTICLES:.0e} one device holds")
     tank = f"outside the tank (0..{_fmt(L)}, 0..{_fmt(H)})"
     for i, b in enumerate(c.fluid):
         if not all(lo < hi for lo, hi in zip(b.min, b.max)):
