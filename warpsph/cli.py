@@ -1,5 +1,5 @@
-"""Command line: ``warpsph run CASE.toml [--device cpu|cuda] [--out DIR] [--set KEY=VALUE ...] [--quiet]``
-and ``warpsph check CASE.toml``.
+"""Command line: ``warpsph run CASE.toml [--device cpu|cuda] [--out DIR] [--set KEY=VALUE ...] [--quiet]
+[--checkpoint-interval S]``, ``warpsph run --resume DIR`` and ``warpsph check CASE.toml``.
 
 Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the run became unstable
 (diagnosis on stderr and in summary.json; outputs so far are kept), 130 interrupted.
@@ -26,7 +26,11 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="warpsph", description="ISPH liquid sloshing on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run a case")
-    run.add_argument("case", help="case file (TOML)")
+    run.add_argument("case", nargs="?", help="case file (TOML); not with --resume")
+    run.add_argument("--resume", metavar="DIR", default=None,
+                     help="continue the run in DIR from its checkpoint.npz (its case.resolved.toml is the case)")
+    run.add_argument("--checkpoint-interval", type=float, default=0.0, metavar="SECONDS",
+                     help="write DIR/checkpoint.npz every this much simulated time [s] (0: only on Ctrl-C)")
     run.add_argument("--device", choices=["cpu", "cuda"], default=None, help="default: cuda if present")
     run.add_argument("--out", default=None, help="output directory (default: runs/<case name>)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
@@ -51,15 +55,28 @@ def _device(name):
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        case = load_case(args.case, args.overrides)
         if args.command == "check":
-            return _check(case, args.case)
+            return _check(load_case(args.case, args.overrides), args.case)
+        if args.resume:
+            if args.case:
+                raise CaseError(f"--resume {args.resume}: give no case file (the run's own is used)")
+            path = os.path.join(args.resume, "case.resolved.toml")
+            if not os.path.exists(os.path.join(args.resume, "checkpoint.npz")):
+                raise CaseError(f"--resume {args.resume}: no checkpoint.npz there")
+            case, out = load_case(path, args.overrides), args.resume
+        elif args.case:
+            case = load_case(args.case, args.overrides)
+            name = case.name or os.path.splitext(os.path.basename(args.case))[0]
+            out = args.out or os.path.join("runs", name)
+        else:
+            raise CaseError("run: give a case file, or --resume DIR")
+        if args.checkpoint_interval < 0:
+            raise CaseError(f"--checkpoint-interval = {args.checkpoint_interval}: must be >= 0")
         device = _device(args.device)
         from .runner import Run
 
-        name = case.name or os.path.splitext(os.path.basename(args.case))[0]
-        out = args.out or os.path.join("runs", name)
-        return Run(case, out, device=device, quiet=args.quiet, source=args.case).execute()
+        return Run(case, out, device=device, quiet=args.quiet, source=args.case or path,
+                   checkpoint_interval=args.checkpoint_interval, resume=bool(args.resume)).execute()
     except CaseError as err:
         print(f"warpsph: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

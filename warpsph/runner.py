@@ -20,6 +20,7 @@ import warp as wp
 from . import __version__
 from .builder import build_particles
 from .config import Case, dump_toml, effective_max_speed, effective_snapshot_interval
+from .io.checkpoint import load_checkpoint, save_checkpoint
 from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
 from .model import Model
 from .probes import ProbeSet
@@ -153,6 +154,30 @@ class Simulation:
         d["free_surface"] = fs
         return d
 
+    def checkpoint_state(self) -> tuple[dict, dict]:
+        """Everything a restart needs to continue bit for bit (host copies: a device sync)."""
+        s = self.state
+        arrays = {"x": s.x.numpy(), "v": s.v.numpy(), "p": s.p.numpy(),
+                  "ppe_iterations": np.asarray(self.ppe_iterations, dtype=np.int64)}
+        scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
+                   "unconverged_run": self.unconverged_run,
+                   "wall_contacts": int(self.solver.wall_contacts.numpy()[0])}
+        return arrays, scalars
+
+    def restore_state(self, arrays: dict, scalars: dict) -> None:
+        """Put a checkpoint back (same case, same particle layout)."""
+        s = self.state
+        if arrays["x"].shape[0] != self.model.n:
+            raise ValueError(f"checkpoint has {arrays['x'].shape[0]} particles, the case {self.model.n}")
+        s.x.assign(arrays["x"])
+        s.v.assign(arrays["v"])
+        s.p.assign(arrays["p"])
+        s.t, s.step = float(scalars["t"]), int(scalars["step"])
+        self.dt, self.max_speed = float(scalars["dt"]), float(scalars["max_speed"])
+        self.unconverged_run = int(scalars["unconverged_run"])
+        self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
+        self.solver.wall_contacts.fill_(int(scalars["wall_contacts"]))
+
     def device_bytes(self) -> int:
         """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
         total = 0
@@ -175,19 +200,29 @@ class Run:
     case.resolved.toml and summary.json. ``execute()`` returns the CLI exit code (0 or 3)."""
 
     def __init__(self, case: Case, out_dir: str, device: str | None = None, quiet: bool = False,
-                 source: str = ""):
+                 source: str = "", checkpoint_interval: float = 0.0, resume: bool = False):
         self.case = case
         self.out_dir = out_dir
         self.quiet = quiet
         self.source = source
+        self.checkpoint_interval = checkpoint_interval
+        self.resume = resume
         os.makedirs(out_dir, exist_ok=True)
         self.sim = Simulation(case, device)
+        self.checkpoint_path = os.path.join(out_dir, "checkpoint.npz")
+        self._progress_state = {"k": 0, "snap_index": 0, "next_snap": 0.0}
+        self._stop_requested = False
         self._last_progress = 0.0
         self._t_start = 0.0
 
     def _log(self, msg: str):
         if not self.quiet:
             print(msg, file=sys.stderr, flush=True)
+
+    def _on_chunk(self, sim: Simulation):
+        if self._stop_requested:  # Ctrl-C: stop here, between steps, where the state is whole
+            raise KeyboardInterrupt
+        self._progress(sim)
 
     def _progress(self, sim: Simulation):
         now = time.perf_counter()
@@ -214,41 +249,64 @@ class Run:
             series.write(index, self.sim.state.t, d["x"][nf:], {k: v[nf:] for k, v in fields.items()},
                          part_name="walls")
 
+    def _write_checkpoint(self):
+        arrays, scalars = self.sim.checkpoint_state()
+        scalars.update(self._progress_state)
+        save_checkpoint(self.checkpoint_path, arrays, scalars)
+
     def execute(self) -> int:
         c, sim = self.case, self.sim
         m = sim.model
-        with open(os.path.join(self.out_dir, "case.resolved.toml"), "w") as f:
-            f.write(dump_toml(c))
+        t_resume = None
+        if self.resume:
+            arrays, scalars = load_checkpoint(self.checkpoint_path)
+            sim.restore_state(arrays, scalars)
+            self._progress_state = {k: scalars[k] for k in ("k", "snap_index", "next_snap")}
+            t_resume = sim.state.t
+            self._log(f"warpsph: resuming {self.out_dir} at t = {t_resume:.6g} s, step {sim.state.step}")
+        else:
+            with open(os.path.join(self.out_dir, "case.resolved.toml"), "w") as f:
+                f.write(dump_toml(c))
         limits = sim.time_step_limits(0.0)
         self._log(
             f"warpsph {__version__} on {sim.device} ({sim.device.name}): {m.n_fluid} fluid, {m.n_wall} wall, "
             f"{m.n_dummy} dummy particles ({m.dummy_rows} dummy rows), dx = {m.dx:g} m, h = {m.h:g} m"
         )
         self._log("time-step limits at rest: " + ", ".join(f"{k} {v:.3g} s" for k, v in limits.items()))
-        writer = ProbeWriter(os.path.join(self.out_dir, "probes.csv"), sim.probes.names, sim.probes.units)
-        series = SnapshotSeries(self.out_dir) if c.output.snapshots else None
+        writer = ProbeWriter(os.path.join(self.out_dir, "probes.csv"), sim.probes.names, sim.probes.units,
+                             append=self.resume, t_resume=t_resume)
+        series = SnapshotSeries(self.out_dir, resume_time=t_resume) if c.output.snapshots else None
         snap_dt = effective_snapshot_interval(c)
         status, code = "completed", 0
         self._t_start = time.perf_counter()
         n_out = max(1, round(c.time.end / c.time.output_interval))
-        snap_index, next_snap = 0, 0.0
+        ps = self._progress_state
+        k0 = ps["k"] + 1 if self.resume else 0
+        next_ckpt = sim.state.t + self.checkpoint_interval
+        previous = _install_sigint(self)
         try:
-            for k in range(n_out + 1):
+            for k in range(k0, n_out + 1):
                 t_out = min(c.time.end, k * c.time.output_interval)
-                sim.advance(t_out, on_chunk=self._progress)
+                sim.advance(t_out, on_chunk=self._on_chunk)
                 writer.write(sim.state.t, list(sim.probe_values().values()))
-                if series is not None and sim.state.t >= next_snap - 1e-9:
-                    self._snapshot(series, snap_index)
-                    snap_index += 1
-                    next_snap += snap_dt
+                if series is not None and sim.state.t >= ps["next_snap"] - 1e-9:
+                    self._snapshot(series, ps["snap_index"])
+                    ps["snap_index"] += 1
+                    ps["next_snap"] += snap_dt
+                ps["k"] = k
+                if self.checkpoint_interval > 0 and sim.state.t >= next_ckpt - 1e-9:
+                    self._write_checkpoint()
+                    next_ckpt += self.checkpoint_interval
         except Unstable as err:
             status, code = "unstable", 3
             print(f"warpsph: run stopped: {err}", file=sys.stderr, flush=True)
             self._dump()
         except KeyboardInterrupt:
             status, code = "interrupted", 130
-            self._log("warpsph: interrupted")
+            self._write_checkpoint()  # the state at the last completed output interval
+            print(f"warpsph: interrupted; resume with: warpsph run --resume {self.out_dir}", file=sys.stderr)
         finally:
+            _restore_sigint(previous)
             writer.close()
             self._summary(status)
         return code
@@ -285,3 +343,26 @@ class Run:
         }
         write_json_atomic(os.path.join(self.out_dir, "summary.json"), summary)
         json.dumps(summary)
+
+
+def _install_sigint(run: Run):
+    """First Ctrl-C: finish the current chunk of steps, checkpoint, exit. A second: stop at once."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        if run._stop_requested:
+            raise KeyboardInterrupt
+        run._stop_requested = True
+
+    return signal.signal(signal.SIGINT, handler)
+
+
+def _restore_sigint(previous):
+    import signal
+
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)

@@ -1,0 +1,60 @@
+"""Checkpoints and restart: a run killed with SIGKILL and resumed writes the same probes as one that
+ran through (bit for bit on the CPU: Warp's CPU kernels run their threads in order, so every sum and
+atomic is reproducible, and the checkpoint holds every evolving number)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from test_cli import TINY, run_cli
+
+from conftest import ROOT
+
+
+def test_sigkill_and_resume_matches_uninterrupted(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY.replace("end = 0.05", "end = 0.4"))
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    r = run_cli("run", str(case), "--device", "cpu", "--out", str(ref), "--quiet", "--checkpoint-interval", "0.05")
+    assert r.returncode == 0, r.stderr
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    proc = subprocess.Popen([sys.executable, "-m", "warpsph", "run", str(case), "--device", "cpu", "--out", str(cut),
+                             "--quiet", "--checkpoint-interval", "0.05"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:  # kill it after its second checkpoint
+        rows = (cut / "probes.csv").read_text().count("\n") if (cut / "probes.csv").exists() else 0
+        if rows >= 12:  # header + t = 0 .. 0.10
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed: make the case longer"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (cut / "checkpoint.npz").exists()
+    r = run_cli("run", "--resume", str(cut), "--device", "cpu", "--quiet", "--checkpoint-interval", "0.05")
+    assert r.returncode == 0, r.stderr
+    assert (cut / "probes.csv").read_text() == (ref / "probes.csv").read_text()
+    assert "<DataSet" in (cut / "particles.pvd").read_text()
+
+
+def test_ctrl_c_writes_checkpoint_and_exits(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY.replace("end = 0.05", "end = 5.0"))
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    proc = subprocess.Popen([sys.executable, "-m", "warpsph", "run", str(case), "--device", "cpu", "--out", str(out),
+                             "--quiet"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not ((out / "probes.csv").exists() and
+                                          (out / "probes.csv").read_text().count("\n") >= 3):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    assert (out / "checkpoint.npz").exists()
+    import json
+
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
