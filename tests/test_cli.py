@@ -126,3 +126,25 @@ def test_guard_stops_run_with_exit_3(tiny, tmp_path):
 def test_check_prints_counts(tiny):
     r = run_cli("check", str(tiny))
     assert r.returncode == 0 and "48 fluid" in r.stdout
+
+
+def test_known_unstable_setting_is_caught(tmp_path):
+    """The dam break with cfl = 0.2 blows up near T = 2.6 at a/20 (docs/dam_break.md): the guards must
+    stop it with exit 3, a diagnosis that says where, and outputs that read back without NaN."""
+    import numpy as np
+
+    from warpsph.io.outputs import read_probes
+
+    out = tmp_path / "out"
+    r = run_cli("run", os.path.join(ROOT, "cases", "dam_break.toml"), "--device", "cpu", "--out", str(out), "--quiet",
+                "--set", "particles.spacing=0.0073", "--set", "time.cfl=0.2", "--set", "output.snapshot_interval=0.05")
+    assert r.returncode == 3, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "unstable" and "worst: fluid particle" in s["diagnosis"]
+    probes = read_probes(out / "probes.csv")
+    assert len(probes["t"]) > 10 and np.isfinite(probes["front"]).all()
+    from warpsph.io.vtk import read_vtu
+
+    for f in sorted((out / "snapshots").glob("*.vtu")):
+        pts, data = read_vtu(f)
+        assert np.isfinite(pts).all() and all(np.isfinite(a).all() for a in data.values())

@@ -120,14 +120,13 @@ class Simulation:
         m = self.model
         st = self.solver.fluid_stats(self.state, margin=m.dx)
         self.max_speed = st["max_speed"]
-        t = self.state.t
         if st["nonfinite"]:
-            self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles")
+            self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles", "nonfinite")
         if st["max_speed"] > self.max_speed_guard:
-            self._trip(f"max speed {st['max_speed']:.3g} m/s above the guard {self.max_speed_guard:.3g} m/s")
+            self._trip(f"max speed {st['max_speed']:.3g} m/s above the guard {self.max_speed_guard:.3g} m/s", "speed")
         allowed = self.case.guards.max_outside_fraction * m.n_fluid
         if st["outside"] > allowed:
-            self._trip(f"{st['outside']} fluid particles left the tank (allowed {int(allowed)})")
+            self._trip(f"{st['outside']} fluid particles left the tank (allowed {int(allowed)})", "outside")
         if st["neighbor_overflow"]:
             self._trip(
                 f"particle clustering: {st['neighbor_overflow']} particles had more than "
@@ -135,8 +134,25 @@ class Simulation:
             )
         return st
 
-    def _trip(self, why: str):
-        self.diagnosis = f"t = {self.state.t:.6g} s, step {self.state.step}: {why}"
+    def _where(self, what: str) -> str:
+        """Where the trouble is: the worst fluid particle for the guard that tripped (a host read)."""
+        d = self.state.numpy()
+        nf, m = self.model.n_fluid, self.model
+        x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
+        if what == "nonfinite":
+            bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1) & np.isfinite(p))
+            i = int(np.argmax(bad))
+        elif what == "outside":
+            out = (x[:, 0] < -m.dx) | (x[:, 0] > m.tank_length + m.dx) | (x[:, 1] < -m.dx)
+            i = int(np.argmax(out))
+        else:
+            i = int(np.nanargmax(np.linalg.norm(v, axis=1)))
+        return (f"; worst: fluid particle {i} at ({x[i, 0]:.4g}, {x[i, 1]:.4g}) m, "
+                f"v = ({v[i, 0]:.3g}, {v[i, 1]:.3g}) m/s, p = {p[i]:.4g} Pa")
+
+    def _trip(self, why: str, what: str = ""):
+        where = self._where(what) if what else ""
+        self.diagnosis = f"t = {self.state.t:.6g} s, step {self.state.step}: {why}{where}"
         raise Unstable(self.diagnosis)
 
     # -- reading the state (host copies) ------------------------------------------------------
