@@ -98,7 +98,7 @@ def test_probes_tagged_union():
 
 
 @pytest.mark.parametrize("d, expect", [
-    (case(motion={"kind": "x"}), "motion"),
+    (case(baffles=[{"kind": "x"}]), "baffles"),
     (case(foo=1), "foo = 1: unknown key"),
     (case(**{"time.ends": 2}), "time.ends = 2: unknown key"),
     (case(**{"solver.presure": "cg"}), "solver.presure"),
@@ -210,7 +210,7 @@ def test_override_appends_table(case_file):
 @pytest.mark.parametrize("item, expect", [
     ("solver.presure=cg", '"solver.presure"'),
     ("time.foo.bar=1", '"time.foo"'),
-    ("motion.kind=sine", '"motion"'),
+    ("baffles.kind=vertical", '"baffles"'),
     ("fluid[5].min=[0,0]", "index 5 out of range (fluid has 1 entries"),
     ("time.end.x=1", "unknown key \"time.end.x\""),
     ("solver", "expected KEY=VALUE"),
@@ -258,3 +258,19 @@ def test_round_trip(tmp_path):
     assert case_to_dict(load_case(p)) == case_to_dict(c)
     c0 = case_from_dict(MINIMAL)
     assert case_from_dict(__import__("tomllib").loads(dump_toml(c0))) == c0
+
+
+def test_motion_table(tmp_path):
+    d = case(motion={"kind": "sine", "amplitude": 0.01, "period": 1.4, "ramp": 0.5})
+    c = case_from_dict(d)
+    assert c.motion.kind == "sine" and c.motion.frame == "inertial"
+    table = tmp_path / "x.csv"
+    table.write_text("# t, x\n0,0\n1,0.01\n2,0\n")
+    c2 = case_from_dict(case(motion={"kind": "table", "table": str(table)}))
+    assert c2.motion.table == str(table)
+    with pytest.raises(CaseError) as ei:
+        case_from_dict(case(motion={"kind": "table", "table": str(tmp_path / "missing.csv")}))
+    assert "motion.table" in str(ei.value)
+    with pytest.raises(CaseError) as ei:
+        case_from_dict(case(motion={"kind": "table"}))
+    assert "motion.table" in str(ei.value)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 import re
 import sys
 import types
@@ -18,6 +19,7 @@ import typing
 from typing import Annotated, Any, Literal, Union
 
 import msgspec
+import numpy as np
 from msgspec import Meta, field
 
 if sys.version_info >= (3, 11):
@@ -136,8 +138,26 @@ class Guards(_Table):
     max_unconverged_steps: Annotated[int, Meta(ge=1)] = 20    # [-] consecutive unconverged solves
 
 
+class Motion(_Table):
+    """[motion]: forced horizontal motion of the tank, x_tank(t).
+
+    kind "none"; "sine": x = r(t) A sin(2 pi t / T + phase), with r(t) a smooth (C2) start over ``ramp``
+    seconds (0 = an impulsive start: the tank jumps to A omega cos(phase) at t = 0); "table": x(t) read
+    from a CSV file of t [s], x [m] (path relative to the case file), linearly interpolated.
+    frame "inertial": walls move and their acceleration enters the Neumann condition; "tank": walls
+    stay, the fluid feels the body force -x''(t) instead (the same physics, in the tank's frame).
+    """
+    kind: Literal["none", "sine", "table"] = "none"
+    amplitude: Annotated[float, Meta(ge=0)] = 0.0         # [m] sine: A
+    period: Annotated[float, Meta(gt=0)] = 1.0            # [s] sine: T
+    phase: float = 0.0                                    # [rad] sine
+    ramp: Annotated[float, Meta(ge=0)] = 0.0              # [s] smooth start (0: impulsive)
+    table: str = ""                                       # CSV of t [s], x [m], for kind = "table"
+    frame: Literal["inertial", "tank"] = "inertial"       # where the equations are solved
+
+
 class Case(_Table, kw_only=True):
-    """A whole case file. Later versions add [motion], [[baffles]], [initial_surface]."""
+    """A whole case file. Later versions add [[baffles]], [initial_surface]."""
     name: str = ""                                        # short case name
     description: str = ""                                 # free text
     time: Time
@@ -149,9 +169,10 @@ class Case(_Table, kw_only=True):
     probes: list[Probe] = field(default_factory=list)
     output: Output = field(default_factory=Output)
     guards: Guards = field(default_factory=Guards)
+    motion: Motion = field(default_factory=Motion)
 
 
-_RESERVED = {"motion", "baffles", "initial_surface"}
+_RESERVED = {"baffles", "initial_surface"}
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _MISSING = object()
 
@@ -321,6 +342,20 @@ def _check(c: Case, src: str):
         if min(w, h) < dx * (1 - 1e-9):
             _fail(src, ["fluid", i, "max"], b.max, f"block {_fmt(w)} x {_fmt(h)} m is smaller "
                   f"than one particle spacing {_fmt(dx)} (min {_fmt(b.min)})")
+    mo = c.motion
+    if mo.kind == "table":
+        if not mo.table:
+            _fail(src, ["motion", "table"], mo.table, 'needed for kind = "table" (a CSV of t [s], x [m])')
+        path = mo.table if os.path.isabs(mo.table) else os.path.join(os.path.dirname(os.path.abspath(src)), mo.table)
+        if not os.path.isfile(path):
+            _fail(src, ["motion", "table"], mo.table, f"no such file ({path})")
+        try:
+            data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        except ValueError as err:
+            _fail(src, ["motion", "table"], mo.table, f"not a CSV of numbers t, x: {str(err).splitlines()[0]}")
+        if data.shape[0] < 2 or data.shape[1] < 2 or not np.all(np.diff(data[:, 0]) > 0):
+            _fail(src, ["motion", "table"], mo.table, "needs two columns t, x and at least two rows, t increasing")
+        mo.table = os.path.abspath(path)
     seen: dict[str, int] = {}
     for i, p in enumerate(c.probes):
         if not _NAME_RE.fullmatch(p.name):

@@ -88,6 +88,10 @@ class Model:
         prm.max_neighbors = case.particles.max_neighbors
         self.params = prm
 
+    def rest_positions(self) -> np.ndarray:
+        """Initial positions [m], shape (n, 2) (walls and dummies: the tank at rest)."""
+        return self._initial.x.astype(np.float32)
+
     def state(self) -> State:
         """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
         return State(self._initial.x, self._initial.p, self.device)

@@ -23,6 +23,7 @@ from .config import Case, dump_toml, effective_max_speed, effective_snapshot_int
 from .io.checkpoint import load_checkpoint, save_checkpoint
 from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
 from .model import Model
+from .motion import TankMotion
 from .probes import ProbeSet
 from .solver import ISPHSolver
 
@@ -50,6 +51,9 @@ class Simulation:
         self.state = self.model.state()
         self.solver = ISPHSolver(self.model)
         self.probes = ProbeSet(self.model, case.probes)
+        self.motion = TankMotion(case.motion)
+        if self.motion.moving:
+            self._set_tank(0.0)
         self.solver.prepare(self.state)
         m = self.model
         self.max_speed_guard = effective_max_speed(case)
@@ -96,6 +100,8 @@ class Simulation:
                 n = CHUNK
             self.dt = dt
             for _ in range(n):
+                if self.motion.moving:
+                    self._set_tank(s.t + dt)
                 self.solver.step(s, dt)
                 self._check_pressure_solve()
             if last:  # land exactly on the output time
@@ -103,6 +109,19 @@ class Simulation:
             self.check_guards()
             if on_chunk is not None:
                 on_chunk(self)
+
+    def _set_tank(self, t: float):
+        x, v, a = self.motion.state(t)
+        self.solver.set_tank(x, v, a, self.motion.frame)
+        if t == 0.0:  # walls at the start position, fluid at rest in the tank's frame
+            self.solver.apply_tank_motion(self.state)
+            self.solver.move_boundary(self.state)
+
+    def tank_offset(self) -> float:
+        """The tank's displacement [m] in the frame the equations are solved in (0 in the tank frame)."""
+        if not self.motion.moving or self.motion.frame == "tank":
+            return 0.0
+        return self.motion.state(self.state.t)[0]
 
     def _check_pressure_solve(self):
         so = self.solver
@@ -118,7 +137,7 @@ class Simulation:
     def check_guards(self) -> dict:
         """Read the reduced fluid statistics and stop the run on a failed guard."""
         m = self.model
-        st = self.solver.fluid_stats(self.state, margin=m.dx)
+        st = self.solver.fluid_stats(self.state, margin=m.dx, offset=self.tank_offset())
         self.max_speed = st["max_speed"]
         if st["nonfinite"]:
             self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles", "nonfinite")
@@ -143,7 +162,8 @@ class Simulation:
             bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1) & np.isfinite(p))
             i = int(np.argmax(bad))
         elif what == "outside":
-            out = (x[:, 0] < -m.dx) | (x[:, 0] > m.tank_length + m.dx) | (x[:, 1] < -m.dx)
+            q = x[:, 0] - self.tank_offset()
+            out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx)
             i = int(np.argmax(out))
         else:
             i = int(np.nanargmax(np.linalg.norm(v, axis=1)))
@@ -159,7 +179,8 @@ class Simulation:
     def probe_values(self) -> dict:
         """{probe name: value} now (SI units: Pa, m)."""
         self.solver.build_grid(self.state)
-        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver)))
+        offset = (self.tank_offset(), 0.0)
+        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
 
     def particles(self) -> dict:
         """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""

@@ -144,3 +144,53 @@ def clamp_negative_pressure(p: wp.array(dtype=float)):
     """
     i = wp.tid()
     p[i] = wp.max(p[i], 0.0)
+
+
+@wp.kernel
+def apply_tank_motion(
+    tank: wp.array(dtype=wp.vec2),
+    gravity: wp.vec2,
+    tank_frame: int,
+    params: SPHParams,
+    # outputs
+    v: wp.array(dtype=wp.vec2),
+    tank_offset: wp.array(dtype=wp.vec2),
+    wall_velocity: wp.array(dtype=wp.vec2),
+    body_force: wp.array(dtype=wp.vec2),
+    wall_force: wp.array(dtype=wp.vec2),
+):
+    """Tank kinematics of the coming step: tank[0] displacement [m], tank[1] velocity [m/s], tank[2]
+    acceleration [m/s^2] (all at t + dt). Launch over the boundary particles (i >= n_fluid).
+
+    Inertial frame: walls and dummies move with the tank; the fluid feels gravity; the Neumann
+    condition uses g - a. Tank frame: walls stay; the fluid feels g - a (the inertial force -x'').
+    """
+    k = wp.tid()
+    a = tank[2]
+    if tank_frame != 0:
+        v[params.n_fluid + k] = wp.vec2(0.0, 0.0)
+    else:
+        v[params.n_fluid + k] = tank[1]
+    if k == 0:
+        wall_force[0] = gravity - a
+        if tank_frame != 0:
+            tank_offset[0] = wp.vec2(0.0, 0.0)
+            wall_velocity[0] = wp.vec2(0.0, 0.0)
+            body_force[0] = gravity - a
+        else:
+            tank_offset[0] = tank[0]
+            wall_velocity[0] = tank[1]
+            body_force[0] = gravity
+
+
+@wp.kernel
+def move_boundary(
+    x0: wp.array(dtype=wp.vec2),
+    tank_offset: wp.array(dtype=wp.vec2),
+    params: SPHParams,
+    # outputs
+    x: wp.array(dtype=wp.vec2),
+):
+    """Walls and dummies at their rest position plus the tank's displacement [m] (i >= n_fluid)."""
+    k = wp.tid()
+    x[params.n_fluid + k] = x0[k] + tank_offset[0]

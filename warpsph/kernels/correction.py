@@ -66,6 +66,7 @@ def correct_and_drift(
 @wp.kernel
 def keep_inside_tank(
     tank_offset: wp.array(dtype=wp.vec2),
+    wall_velocity: wp.array(dtype=wp.vec2),
     tank_length: float,
     params: SPHParams,
     # outputs
@@ -74,7 +75,7 @@ def keep_inside_tank(
     contacts: wp.array(dtype=wp.int32),
 ):
     """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than the lattice puts it
-    (dx/2) loses its velocity into the wall; one nearer than dx/4 is put back at dx/4. contacts[0]
+    (dx/2) loses its velocity into the wall (relative to the wall, wall_velocity[0]); one nearer than dx/4 is put back at dx/4. contacts[0]
     counts the particles put back.
 
     The pressure solve keeps the inner fluid off the walls, but a free-surface particle carries no
@@ -83,7 +84,8 @@ def keep_inside_tank(
     """
     i = wp.tid()
     q = x_new[i] - tank_offset[0]
-    u = v[i]
+    w = wall_velocity[0]
+    u = v[i] - w  # relative to the walls
     near = 0.5 * params.dx
     gap = 0.25 * params.dx
     hit = int(0)
@@ -103,6 +105,6 @@ def keep_inside_tank(
             q = wp.vec2(q[0], gap)
             hit = 1
     x_new[i] = q + tank_offset[0]
-    v[i] = u
+    v[i] = u + w
     if hit != 0:
         wp.atomic_add(contacts, 0, 1)

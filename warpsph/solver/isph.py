@@ -52,6 +52,11 @@ class ISPHSolver:
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
         self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
+        self.tank = wp.zeros(3, dtype=wp.vec2, device=d)  # displacement, velocity, acceleration at t + dt
+        self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
+        self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
+        self.moving = False  # set_tank() switches the motion stages on
+        self.tank_frame = 0
         self.wall_contacts = wp.zeros(1, dtype=wp.int32, device=d)
         self.system = PPESystem(m, self.nbr, self.nbr_count)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
@@ -165,7 +170,7 @@ class ISPHSolver:
         self._launch(
             correction.keep_inside_tank,
             m.n_fluid,
-            [self.tank_offset, m.tank_length, m.params],
+            [self.tank_offset, self.wall_velocity, m.tank_length, m.params],
             [self.x_new, s.v, self.wall_contacts],
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
@@ -181,9 +186,33 @@ class ISPHSolver:
         )
         self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
+    def set_tank(self, x: float, v: float, a: float, frame: str = "inertial") -> None:
+        """Tank displacement [m], velocity [m/s] and acceleration [m/s^2] for the coming step (at t + dt).
+
+        Never called for a tank at rest: then the motion stages cost nothing.
+        """
+        self.moving = True
+        self.tank_frame = 1 if frame == "tank" else 0
+        self.tank.assign(np.array([[x, 0.0], [v, 0.0], [a, 0.0]], dtype=np.float32))
+
+    def apply_tank_motion(self, s: State):
+        m = self.model
+        self._launch(
+            boundary.apply_tank_motion,
+            m.n - m.n_fluid,
+            [self.tank, wp.vec2(*m.gravity), self.tank_frame, m.params],
+            [s.v, self.tank_offset, self.wall_velocity, self.body_force, self.wall_force],
+        )
+
+    def move_boundary(self, s: State):
+        m = self.model
+        self._launch(boundary.move_boundary, m.n - m.n_fluid, [self.boundary_x0, self.tank_offset, m.params], [s.x])
+
     def step(self, s: State, dt: float) -> None:
         """Advance s by dt [s] in place. No host synchronisation (CG's residual checks aside)."""
         self.dt.fill_(dt)
+        if self.moving:
+            self.apply_tank_motion(s)
         self.find_neighbors(s)
         self.compute_geometry(s)
         if self.shift:
@@ -191,6 +220,8 @@ class ISPHSolver:
         self.predict(s)
         self.solve_pressure(s)
         self.correct(s)
+        if self.moving:
+            self.move_boundary(s)
         s.t += dt
         s.step += 1
 
@@ -206,12 +237,13 @@ class ISPHSolver:
         return self._views[1]
 
     # -- diagnostics (host reads: between steps only) -----------------------------------------
-    def fluid_stats(self, s: State, margin: float) -> dict:
-        """Max speed [m/s], non-finite count, fluid outside the tank (+ margin [m]), max |p| [Pa]."""
+    def fluid_stats(self, s: State, margin: float, offset: float = 0.0) -> dict:
+        """Max speed [m/s], non-finite count, fluid outside the tank (+ margin [m], the tank displaced
+        by offset [m]), max |p| [Pa]."""
         m = self.model
         self.stats.zero_()
-        lo = wp.vec2(-margin, -margin)
-        hi = wp.vec2(m.tank_length + margin, 1.0e30)
+        lo = wp.vec2(offset - margin, -margin)
+        hi = wp.vec2(offset + m.tank_length + margin, 1.0e30)
         self._launch(diagnostics.reduce_fluid_stats, m.n_fluid, [s.x, s.v, s.p, lo, hi], [self.stats])
         st = self.stats.numpy()
         return {
