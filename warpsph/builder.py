@@ -51,28 +51,81 @@ def dummy_rows_for(support_ratio: float) -> int:
     return max(1, int(math.ceil(support_ratio - 1e-9)) - 1)
 
 
-def seed_fluid(blocks, dx: float, nx: int, ny: int) -> np.ndarray:
-    """Cells of the tank interior whose centres lie in any block [min, max]; returns (m, 2) ints."""
+def baffle_rectangles(case) -> list[tuple[float, float, float, float]]:
+    """The case's baffles as rectangles (x0, y0, x1, y1) [m] in the tank frame."""
+    return [tuple(b.rectangle(case)) for b in getattr(case, "baffles", [])]
+
+
+OFFSETS = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]  # axis first
+
+
+def solid_layout(nx: int, ny: int, rows: int, dx: float, rects):
+    """Cells of the solids (tank walls and baffles) on the lattice, with their depth and wall partner.
+
+    The grid covers i in [-R, nx + R), j in [-R, ny) with R = rows + 1 (the tank is open at the top).
+    A cell is solid outside the tank's interior or where its centre lies inside a baffle. Its depth
+    is the Chebyshev distance, in cells, to the nearest fluid cell: 1 is a wall particle, 2..R a dummy;
+    deeper cells are left out. A dummy's partner is a neighbour one layer shallower, followed to a
+    wall particle (axis neighbours first). Returns (cells (m, 2), depth (m,), partner cells (m, 2),
+    fluid-domain mask over the interior (nx, ny)).
+    """
+    R = rows + 1
+    i, j = np.meshgrid(np.arange(-R, nx + R), np.arange(-R, ny), indexing="ij")
+    cx, cy = (i + 0.5) * dx, (j + 0.5) * dx
+    solid = (i < 0) | (i >= nx) | (j < 0)
+    for x0, y0, x1, y1 in rects:
+        solid |= (cx > x0) & (cx < x1) & (cy > y0) & (cy < y1)
+    depth = np.where(solid, np.iinfo(np.int32).max, 0).astype(np.int64)
+    partner = np.full(solid.shape + (2,), -1, dtype=np.int64)
+    idx = np.stack([i, j], axis=-1)
+    for k in range(1, R + 1):
+        for di, dj in OFFSETS:
+            nb = np.full(depth.shape, -1, dtype=np.int64)  # depth of the neighbour at (+di, +dj)
+            src = (slice(max(di, 0), depth.shape[0] + min(di, 0)), slice(max(dj, 0), depth.shape[1] + min(dj, 0)))
+            dst = (slice(max(-di, 0), depth.shape[0] + min(-di, 0)), slice(max(-dj, 0), depth.shape[1] + min(-dj, 0)))
+            nb[dst] = depth[src]
+            nb_partner = np.full(partner.shape, -1, dtype=np.int64)
+            nb_partner[dst] = partner[src] if k > 1 else idx[src]
+            take = (depth > k) & (nb == k - 1)
+            depth[take] = k
+            partner[take] = nb_partner[take] if k > 1 else idx[take]
+    keep = solid & (depth <= R)
+    fluid_domain = ~solid[R : R + nx, R:]
+    return idx[keep], depth[keep], partner[keep], fluid_domain
+
+
+def seed_fluid(blocks, dx: float, fluid_domain: np.ndarray) -> np.ndarray:
+    """Cells of the fluid domain whose centres lie in any block [min, max]; returns (m, 2) ints."""
+    nx, ny = fluid_domain.shape
     i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     cx, cy = (i + 0.5) * dx, (j + 0.5) * dx
     inside = np.zeros(i.shape, dtype=bool)
     for lo, hi in blocks:
         inside |= (cx > lo[0]) & (cx < hi[0]) & (cy > lo[1]) & (cy < hi[1])
+    inside &= fluid_domain
     return np.stack([i[inside], j[inside]], axis=1)
 
 
-def tank_cells(nx: int, ny: int, rows: int):
-    """Wall ring and dummy cells around the open-topped box of nx x ny cells.
+def wall_normals(walls: np.ndarray, fluid_domain: np.ndarray) -> np.ndarray:
+    """Unit normal of each wall cell into the fluid: towards its fluid-domain neighbours across a
+    face (or, at a convex corner with none, across a vertex)."""
+    nx, ny = fluid_domain.shape
 
-    Returns (cells (m, 2) ints, layer (m,)): layer 1 is the wall ring, 2.. the dummies.
-    """
-    n_layers = 1 + rows
-    i, j = np.meshgrid(np.arange(-n_layers, nx + n_layers), np.arange(-n_layers, ny), indexing="ij")
-    out_x = np.maximum(-i, i - (nx - 1))  # cells outside in x (>= 1 beyond a side wall)
-    out_y = -j  # cells below the bottom
-    layer = np.maximum(np.maximum(out_x, out_y), 0)
-    keep = layer >= 1
-    return np.stack([i[keep], j[keep]], axis=1), layer[keep]
+    def free(a, b):
+        inside = (a >= 0) & (a < nx) & (b >= 0) & (b < ny)
+        out = np.zeros(len(a), dtype=bool)
+        out[inside] = fluid_domain[a[inside], b[inside]]
+        return out
+
+    n = np.zeros((len(walls), 2))
+    for di, dj in OFFSETS[:4]:
+        n[free(walls[:, 0] + di, walls[:, 1] + dj)] += (di, dj)
+    none = np.linalg.norm(n, axis=1) == 0
+    for di, dj in OFFSETS[4:]:
+        hit = none & free(walls[:, 0] + di, walls[:, 1] + dj)
+        n[hit] += (di, dj)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    return n / np.where(norm > 0, norm, 1.0)
 
 
 def build_particles(case) -> ParticleSet:
@@ -81,20 +134,18 @@ def build_particles(case) -> ParticleSet:
     nx = int(round(case.tank.length / dx))
     ny = int(round(case.tank.height / dx))
     rows = dummy_rows_for(case.particles.support_ratio)
-    fluid = seed_fluid([(b.min, b.max) for b in case.fluid], dx, nx, ny)
-    cells, layer = tank_cells(nx, ny, rows)
-    walls = cells[layer == 1]
-    dummies = cells[layer > 1]
+    cells, depth, partner, fluid_domain = solid_layout(nx, ny, rows, dx, baffle_rectangles(case))
+    fluid = seed_fluid([(b.min, b.max) for b in case.fluid], dx, fluid_domain)
+    walls, dummies, partner = cells[depth == 1], cells[depth > 1], partner[depth > 1]
 
-    # the wall partner of a dummy cell: clamp it onto the ring
-    partner = np.stack([np.clip(dummies[:, 0], -1, nx), np.maximum(dummies[:, 1], -1)], axis=1)
-    width = nx + 2 * (rows + 1)
-    key = lambda c: (c[:, 0] + rows + 1) * (ny + rows + 2) + (c[:, 1] + rows + 1)  # noqa: E731
+    # each dummy's wall particle, by its cell
+    R = rows + 1
+    key = lambda c: (c[:, 0] + R) * (ny + R + 1) + (c[:, 1] + R)  # noqa: E731
     order = np.argsort(key(walls))
     pos = np.searchsorted(key(walls)[order], key(partner))
+    assert np.all(key(walls)[order][np.minimum(pos, len(walls) - 1)] == key(partner))
     n_fluid, n_wall = len(fluid), len(walls)
     dummy_wall = (n_fluid + order[pos]).astype(np.int32)
-    assert width > 0 and np.all(key(walls)[order][pos] == key(partner))
 
     all_cells = np.concatenate([fluid, walls, dummies])
     x = (all_cells + 0.5) * dx
@@ -106,10 +157,7 @@ def build_particles(case) -> ParticleSet:
     wall_dummies = (n_fluid + n_wall + np.argsort(owner, kind="stable")).astype(np.int32)
     start = np.zeros(n_wall + 1, dtype=np.int32)
     np.cumsum(np.bincount(owner, minlength=n_wall), out=start[1:])
-    normal = np.stack(
-        [(walls[:, 0] < 0).astype(float) - (walls[:, 0] >= nx), (walls[:, 1] < 0).astype(float)], axis=1
-    )
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = wall_normals(walls, fluid_domain)
     return ParticleSet(x, kind, dummy_wall, start, wall_dummies, normal, p, n_fluid, n_wall, len(dummies), rows)
 
 
