@@ -98,7 +98,7 @@ def test_probes_tagged_union():
 
 
 @pytest.mark.parametrize("d, expect", [
-    (case(baffles=[{"kind": "x"}]), "baffles"),
+    (case(initial_surface={"mode": 1}), "initial_surface"),
     (case(foo=1), "foo = 1: unknown key"),
     (case(**{"time.ends": 2}), "time.ends = 2: unknown key"),
     (case(**{"solver.presure": "cg"}), "solver.presure"),
@@ -210,7 +210,7 @@ def test_override_appends_table(case_file):
 @pytest.mark.parametrize("item, expect", [
     ("solver.presure=cg", '"solver.presure"'),
     ("time.foo.bar=1", '"time.foo"'),
-    ("baffles.kind=vertical", '"baffles"'),
+    ("initial_surface.mode=1", '"initial_surface"'),
     ("fluid[5].min=[0,0]", "index 5 out of range (fluid has 1 entries"),
     ("time.end.x=1", "unknown key \"time.end.x\""),
     ("solver", "expected KEY=VALUE"),

@@ -124,6 +124,49 @@ class FrontProbe(_Probe, tag="front"):
 Probe = Union[PressureProbe, WaveGauge, FrontProbe]
 
 
+class _Baffle(_Table, tag_field="kind", kw_only=True):
+    """Base of [[baffles]]: rigid, moving with the tank, built of wall and dummy particles."""
+    thickness: Annotated[float, Meta(ge=0)] = 0.0         # [m] 0 = two particle spacings
+
+    def _t(self, case) -> float:
+        return self.thickness or 2.0 * case.particles.spacing
+
+
+class VerticalBaffle(_Baffle, tag="vertical"):
+    """[[baffles]] kind="vertical": standing on the bottom, centred at x."""
+    x: float                                              # [m] centre line
+    height: Annotated[float, Meta(gt=0)]                  # [m] D
+
+    def rectangle(self, case):
+        t = self._t(case)
+        return (self.x - t / 2, 0.0 - 1e-12, self.x + t / 2, self.height)
+
+
+class HorizontalBaffle(_Baffle, tag="horizontal"):
+    """[[baffles]] kind="horizontal": from the left or right wall, its lower face at height y."""
+    side: Literal["left", "right"]
+    y: Annotated[float, Meta(ge=0)]                       # [m] h_b, lower face
+    length: Annotated[float, Meta(gt=0)]                  # [m] D
+
+    def rectangle(self, case):
+        t, L = self._t(case), case.tank.length
+        if self.side == "left":
+            return (0.0 - 1e-12, self.y, self.length, self.y + t)
+        return (L - self.length, self.y, L + 1e-12, self.y + t)
+
+
+class PlateBaffle(_Baffle, tag="plate"):
+    """[[baffles]] kind="plate": any rectangle [min, max]."""
+    min: Vec2                                             # [m]
+    max: Vec2                                             # [m]
+
+    def rectangle(self, case):
+        return (self.min[0], self.min[1], self.max[0], self.max[1])
+
+
+Baffle = Union[VerticalBaffle, HorizontalBaffle, PlateBaffle]
+
+
 class Output(_Table):
     """[output]: particle snapshot files."""
     snapshots: bool = True                                # write VTU/PVD particle snapshots
@@ -157,7 +200,7 @@ class Motion(_Table):
 
 
 class Case(_Table, kw_only=True):
-    """A whole case file. Later versions add [[baffles]], [initial_surface]."""
+    """A whole case file. A later version adds [initial_surface]."""
     name: str = ""                                        # short case name
     description: str = ""                                 # free text
     time: Time
@@ -170,9 +213,10 @@ class Case(_Table, kw_only=True):
     output: Output = field(default_factory=Output)
     guards: Guards = field(default_factory=Guards)
     motion: Motion = field(default_factory=Motion)
+    baffles: list[Baffle] = field(default_factory=list)
 
 
-_RESERVED = {"baffles", "initial_surface"}
+_RESERVED = {"initial_surface"}
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _MISSING = object()
 
@@ -342,6 +386,14 @@ def _check(c: Case, src: str):
         if min(w, h) < dx * (1 - 1e-9):
             _fail(src, ["fluid", i, "max"], b.max, f"block {_fmt(w)} x {_fmt(h)} m is smaller "
                   f"than one particle spacing {_fmt(dx)} (min {_fmt(b.min)})")
+    for i, b in enumerate(c.baffles):
+        x0, y0, x1, y1 = b.rectangle(c)
+        if x1 - x0 < dx * (1 - 1e-9) or y1 - y0 < dx * (1 - 1e-9):
+            _fail(src, ["baffles", i, "thickness"], b.thickness, f"baffle {_fmt(x1 - x0)} x {_fmt(y1 - y0)} m is "
+                  f"thinner than one particle spacing {_fmt(dx)}")
+        if x0 < -tol or x1 > L + tol or y0 < -tol or y1 > H + tol:
+            _fail(src, ["baffles", i], type(b).__struct_config__.tag,
+                  f"does not fit the tank: spans x {_fmt(x0)}..{_fmt(x1)}, y {_fmt(y0)}..{_fmt(y1)} m")
     mo = c.motion
     if mo.kind == "table":
         if not mo.table:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .builder import ParticleSet
+from .builder import ParticleSet, baffle_rectangles
 from .kernels.common import SPHParams
 
 
@@ -63,6 +63,8 @@ class Model:
         self.density = case.fluid_properties.density
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)
         self.kind_host = particles.kind
+        # baffle faces as the lattice builds them (cells whose centres lie inside, so +- dx/2)
+        self.baffle_rectangles = [_snapped(r, self.dx) for r in baffle_rectangles(case)]
         self.dummy_wall = wp.array(particles.dummy_wall, dtype=wp.int32, device=self.device)
         self.wall_dummy_start = wp.array(particles.wall_dummy_start, dtype=wp.int32, device=self.device)
         self.wall_dummies = wp.array(particles.wall_dummies, dtype=wp.int32, device=self.device)
@@ -97,3 +99,11 @@ class Model:
         return State(self._initial.x, self._initial.p, self.device)
 
 
+
+
+def _snapped(rect, dx: float) -> tuple[float, float, float, float]:
+    """A baffle rectangle [m] moved out to the faces of the lattice cells it holds."""
+    x0, y0, x1, y1 = rect
+    lo = lambda a: math.floor(a / dx + 0.5) * dx  # noqa: E731 - first cell centre inside, minus dx/2
+    hi = lambda a: math.ceil(a / dx - 0.5) * dx  # noqa: E731
+    return (lo(x0), lo(y0), hi(x1), hi(y1))

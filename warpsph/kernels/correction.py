@@ -68,6 +68,7 @@ def keep_inside_tank(
     tank_offset: wp.array(dtype=wp.vec2),
     wall_velocity: wp.array(dtype=wp.vec2),
     tank_length: float,
+    baffles: wp.array(dtype=wp.vec4),
     params: SPHParams,
     # outputs
     x_new: wp.array(dtype=wp.vec2),
@@ -104,6 +105,34 @@ def keep_inside_tank(
         if q[1] < gap:
             q = wp.vec2(q[0], gap)
             hit = 1
+    for b in range(baffles.shape[0]):  # (x0, y0, x1, y1) in the tank frame: the same, from outside
+        r = baffles[b]
+        if q[0] > r[0] - near and q[0] < r[2] + near and q[1] > r[1] - near and q[1] < r[3] + near:
+            d_left = q[0] - (r[0] - near)
+            d_right = (r[2] + near) - q[0]
+            d_down = q[1] - (r[1] - near)
+            d_up = (r[3] + near) - q[1]
+            m = wp.min(wp.min(d_left, d_right), wp.min(d_down, d_up))
+            if m == d_left:
+                u = wp.vec2(wp.min(u[0], 0.0), u[1])
+                if q[0] > r[0] - gap:
+                    q = wp.vec2(r[0] - gap, q[1])
+                    hit = 1
+            elif m == d_right:
+                u = wp.vec2(wp.max(u[0], 0.0), u[1])
+                if q[0] < r[2] + gap:
+                    q = wp.vec2(r[2] + gap, q[1])
+                    hit = 1
+            elif m == d_down:
+                u = wp.vec2(u[0], wp.min(u[1], 0.0))
+                if q[1] > r[1] - gap:
+                    q = wp.vec2(q[0], r[1] - gap)
+                    hit = 1
+            else:
+                u = wp.vec2(u[0], wp.max(u[1], 0.0))
+                if q[1] < r[3] + gap:
+                    q = wp.vec2(q[0], r[3] + gap)
+                    hit = 1
     x_new[i] = q + tank_offset[0]
     v[i] = u + w
     if hit != 0:

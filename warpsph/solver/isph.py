@@ -56,6 +56,8 @@ class ISPHSolver:
         self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
         self.moving = False  # set_tank() switches the motion stages on
+        rects = np.array(model.baffle_rectangles, dtype=np.float32).reshape(-1, 4)
+        self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
         self.tank_frame = 0
         self.wall_contacts = wp.zeros(1, dtype=wp.int32, device=d)
         self.system = PPESystem(m, self.nbr, self.nbr_count)
@@ -170,7 +172,7 @@ class ISPHSolver:
         self._launch(
             correction.keep_inside_tank,
             m.n_fluid,
-            [self.tank_offset, self.wall_velocity, m.tank_length, m.params],
+            [self.tank_offset, self.wall_velocity, m.tank_length, self.baffles, m.params],
             [self.x_new, s.v, self.wall_contacts],
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)

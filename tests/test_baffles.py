@@ -1,0 +1,65 @@
+"""Baffles: built of wall and dummy particles, no fluid inside, water at rest beside them stays at rest
+and hydrostatic; a baffle that does not fit the tank is an error naming it."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import make_case
+
+RHO, G = 1000.0, 9.81
+
+
+def test_layout_around_a_vertical_baffle(wp):
+    from warpsph.builder import build_particles
+
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15}])
+    ps = build_particles(case)
+    dx = case.particles.spacing
+    x = ps.x
+    fluid = x[: ps.n_fluid]
+    inside = (np.abs(fluid[:, 0] - 0.4) < 0.025) & (fluid[:, 1] < 0.15)
+    assert not inside.any()  # no fluid seeded in the solid
+    solid = x[ps.n_fluid:]
+    in_baffle = (np.abs(solid[:, 0] - 0.4) < 0.025) & (solid[:, 1] > 0) & (solid[:, 1] < 0.15)
+    assert in_baffle.sum() == 2 * 6  # two cells thick (2 dx = 0.05 m), six high (0.15 m)
+    # every dummy's wall particle is a neighbour on the lattice
+    d = x[ps.n_fluid + ps.n_wall:] - x[ps.dummy_wall]
+    assert np.all(np.abs(d).max(axis=1) <= ps.dummy_rows * dx + 1e-9)
+    # normals of the baffle's walls point into the fluid
+    walls = x[ps.n_fluid: ps.n_fluid + ps.n_wall]
+    left = (np.abs(walls[:, 0] - 0.3875) < 1e-9) & (walls[:, 1] > 0) & (walls[:, 1] < 0.12)
+    assert np.allclose(ps.wall_normal[left], [-1.0, 0.0])
+
+
+def test_still_water_beside_baffles(wp):
+    from warpsph.runner import Simulation
+
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+                     baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15},
+                              {"kind": "horizontal", "side": "right", "y": 0.2, "length": 0.2}])
+    sim = Simulation(case, "cpu")
+    sim.advance(1.0)
+    d = sim.particles()
+    nf, dx = sim.model.n_fluid, sim.model.dx
+    x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
+    assert np.linalg.norm(v, axis=1).max() < 0.01 * math.sqrt(G * 0.3)
+    y_top = sim.particles_init.x[:nf, 1].max()
+    line = (np.abs(x[:, 0] - 0.3625) < 0.6 * dx) & (x[:, 1] < y_top - 0.5 * dx)  # beside the vertical baffle
+    ref = RHO * G * (y_top - x[line, 1])
+    assert line.sum() > 5 and np.all(np.abs(p[line] - ref) <= 0.02 * ref)
+    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+
+
+@pytest.mark.parametrize("baffle, key", [
+    ({"kind": "vertical", "x": 0.4, "height": 0.5}, "baffles[0]"),
+    ({"kind": "horizontal", "side": "left", "y": 0.2, "length": 0.9}, "baffles[0]"),
+    ({"kind": "vertical", "x": 0.4, "height": 0.1, "thickness": 0.01}, "baffles[0].thickness"),
+])
+def test_baffle_that_does_not_fit(baffle, key):
+    from warpsph.config import CaseError
+
+    with pytest.raises(CaseError) as err:
+        make_case(baffles=[baffle])
+    assert key in str(err.value)
