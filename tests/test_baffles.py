@@ -63,3 +63,12 @@ def test_baffle_that_does_not_fit(baffle, key):
     with pytest.raises(CaseError) as err:
         make_case(baffles=[baffle])
     assert key in str(err.value)
+
+
+def test_fluid_inside_a_baffle_is_an_error():
+    from warpsph.config import CaseError
+
+    with pytest.raises(CaseError) as err:
+        make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}, {"min": [0.36, 0.02], "max": [0.44, 0.1]}],
+                  baffles=[{"kind": "plate", "min": [0.35, 0.0], "max": [0.45, 0.12]}])
+    assert "fluid[1].min" in str(err.value) and "baffles[0]" in str(err.value)

@@ -394,6 +394,9 @@ def _check(c: Case, src: str):
         if x0 < -tol or x1 > L + tol or y0 < -tol or y1 > H + tol:
             _fail(src, ["baffles", i], type(b).__struct_config__.tag,
                   f"does not fit the tank: spans x {_fmt(x0)}..{_fmt(x1)}, y {_fmt(y0)}..{_fmt(y1)} m")
+        for j, blk in enumerate(c.fluid):  # a block wholly inside a solid seeds nothing: say so
+            if x0 <= blk.min[0] and blk.max[0] <= x1 and y0 <= blk.min[1] and blk.max[1] <= y1:
+                _fail(src, ["fluid", j, "min"], blk.min, f"the block lies inside baffles[{i}] (no fluid there)")
     mo = c.motion
     if mo.kind == "table":
         if not mo.table:
