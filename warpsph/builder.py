@@ -23,8 +23,6 @@ class ParticleSet:
 
     x: positions [m], shape (n, 2); kind: FLUID/WALL/DUMMY, shape (n,);
     dummy_wall: index of the wall particle of each dummy, shape (n_dummy,);
-    wall_dummy_start, wall_dummies: the dummies of each wall particle (CSR: wall k owns
-    wall_dummies[wall_dummy_start[k]:wall_dummy_start[k + 1]], global indices);
     p: initial (hydrostatic) pressure [Pa], shape (n,);
     wall_normal: unit normal of each wall particle, pointing into the fluid, shape (n_wall, 2).
     """
@@ -32,8 +30,6 @@ class ParticleSet:
     x: np.ndarray
     kind: np.ndarray
     dummy_wall: np.ndarray
-    wall_dummy_start: np.ndarray
-    wall_dummies: np.ndarray
     wall_normal: np.ndarray
     p: np.ndarray
     n_fluid: int
@@ -153,12 +149,8 @@ def build_particles(case) -> ParticleSet:
         [np.full(n_fluid, FLUID), np.full(n_wall, WALL), np.full(len(dummies), DUMMY)]
     ).astype(np.int32)
     p = hydrostatic_pressure(x, kind, fluid, dx, case)
-    owner = dummy_wall - n_fluid
-    wall_dummies = (n_fluid + n_wall + np.argsort(owner, kind="stable")).astype(np.int32)
-    start = np.zeros(n_wall + 1, dtype=np.int32)
-    np.cumsum(np.bincount(owner, minlength=n_wall), out=start[1:])
     normal = wall_normals(walls, fluid_domain)
-    return ParticleSet(x, kind, dummy_wall, start, wall_dummies, normal, p, n_fluid, n_wall, len(dummies), rows)
+    return ParticleSet(x, kind, dummy_wall, normal, p, n_fluid, n_wall, len(dummies), rows)
 
 
 def hydrostatic_pressure(x, kind, fluid_cells, dx, case) -> np.ndarray:

@@ -41,7 +41,6 @@ class Model:
         params: SPHParams passed to every kernel.
         kind: particle kind (FLUID 0, WALL 1, DUMMY 2), shape (n,), int32.
         dummy_wall: wall particle of each dummy, shape (n_dummy,), int32.
-        wall_dummy_start, wall_dummies: each wall particle's dummies (CSR), int32.
         wall_normal: unit normal of each wall particle into the fluid, shape (n_wall,), vec2.
         gravity: (gx, gy) [m/s^2].
     """
@@ -66,8 +65,6 @@ class Model:
         # baffle faces as the lattice builds them (cells whose centres lie inside, so +- dx/2)
         self.baffle_rectangles = [_snapped(r, self.dx) for r in baffle_rectangles(case)]
         self.dummy_wall = wp.array(particles.dummy_wall, dtype=wp.int32, device=self.device)
-        self.wall_dummy_start = wp.array(particles.wall_dummy_start, dtype=wp.int32, device=self.device)
-        self.wall_dummies = wp.array(particles.wall_dummies, dtype=wp.int32, device=self.device)
         self.wall_normal = wp.array(particles.wall_normal.astype(np.float32), dtype=wp.vec2, device=self.device)
         self._initial = particles
 

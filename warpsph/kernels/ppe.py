@@ -185,20 +185,6 @@ def jacobi_finish_pair(
         scalars[3] = 0.0
 
 
-@wp.kernel
-def sum_squares(a: wp.array(dtype=float), out: wp.array(dtype=float)):
-    """out[0] += sum a_i^2."""
-    i = wp.tid()
-    wp.atomic_add(out, 0, a[i] * a[i])
-
-
-@wp.kernel
-def inverse_diagonal(diag: wp.array(dtype=float), inv_diag: wp.array(dtype=float)):
-    """Jacobi preconditioner of CG: 1 / A_ii."""
-    i = wp.tid()
-    inv_diag[i] = 1.0 / diag[i]
-
-
 # -- preconditioned conjugate gradients, with the scalars on the device -----------------------------
 # scalars: [0] r.z, [1] d.Ad, [2] new r.z, [3] r.r, [4] b.b, [5] tol^2 b.b; iters[0]: iterations;
 # go[0]: 1 while iterating (the condition of wp.capture_while: a captured graph loops on the device)
