@@ -1,11 +1,14 @@
 """Probes declared in the case file, evaluated on the device at output times.
 
 Kinds: ``pressure`` (gauge pressure [Pa] at a point fixed to the tank, NaN with no fluid near it),
-``wave_gauge`` (free-surface height [m] on a vertical line at x, NaN where the line is dry) and
+``wave_gauge`` (free-surface height [m] on a vertical line at x: the highest point where the fluid's
+kernel sum crosses 1/2, so spray and lone drops above the surface are not read; NaN where dry) and
 ``front`` (the leading edge [m]: largest x reached by fluid, or smallest for ``direction = "-x"``).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import warp as wp
@@ -37,7 +40,10 @@ class ProbeSet:
         self.p_values = wp.zeros(len(self._pressure), dtype=float, device=d)
         gx = np.array([self.probes[k].x for k in self._gauges], dtype=np.float32)
         self.gauge_x = wp.array(gx, dtype=float, device=d)
-        self.heights = wp.zeros((len(self._gauges), 1), dtype=float, device=d)
+        self.gauge_dy = model.dx / 4.0
+        top = model.tank_height + 0.5 * model.tank_length  # run-up above the walls is still read
+        self.gauge_points = int(math.ceil(top / self.gauge_dy)) + 1
+        self.fraction = wp.zeros((len(self._gauges), self.gauge_points), dtype=float, device=d)
         self.front = wp.zeros(1, dtype=float, device=d)
 
     def sample(self, state, solver, offset=(0.0, 0.0)) -> list[float]:
@@ -56,11 +62,11 @@ class ProbeSet:
             for k, val in zip(self._pressure, self.p_values.numpy()):
                 out[k] = float(val)
         if self._gauges:
-            self.heights.fill_(-np.inf)
-            wp.launch(kp.sample_surface_height, dim=(m.n_fluid, len(self._gauges)),
-                      inputs=[state.x, self.gauge_x, off, m.params], outputs=[self.heights], device=d)
-            for k, val in zip(self._gauges, self.heights.numpy()[:, 0]):
-                out[k] = float(val) if np.isfinite(val) else float("nan")
+            wp.launch(kp.sample_fluid_fraction, dim=(len(self._gauges), self.gauge_points),
+                      inputs=[solver.grid.id, state.x, self.gauge_x, 0.0, self.gauge_dy, off, m.params],
+                      outputs=[self.fraction], device=d)
+            for k, f in zip(self._gauges, self.fraction.numpy()):
+                out[k] = surface_height(f, self.gauge_dy)
         for k in self._fronts:
             sign = -1.0 if self.probes[k].direction == "-x" else 1.0
             self.front.fill_(-np.inf)
@@ -68,3 +74,16 @@ class ProbeSet:
                       outputs=[self.front], device=d)
             out[k] = sign * float(self.front.numpy()[0])
         return out
+
+
+def surface_height(fraction: np.ndarray, dy: float, level: float = 0.5) -> float:
+    """Height [m] of the highest crossing of ``level`` (from above it to below, going up) of a kernel
+    sum sampled every dy from y = 0; NaN when the line is dry."""
+    wet = fraction >= level
+    if not wet.any():
+        return float("nan")
+    k = int(np.nonzero(wet)[0][-1])
+    if k + 1 >= len(fraction):
+        return k * dy
+    f0, f1 = fraction[k], fraction[k + 1]
+    return (k + (f0 - level) / (f0 - f1)) * dy

@@ -48,20 +48,29 @@ def sample_pressure(
 
 
 @wp.kernel
-def sample_surface_height(
+def sample_fluid_fraction(
+    grid: wp.uint64,
     x: wp.array(dtype=wp.vec2),
     gauge_x: wp.array(dtype=float),
+    y0: float,
+    dy: float,
     offset: wp.vec2,
     params: SPHParams,
     # outputs
-    height: wp.array2d(dtype=float),
+    fraction: wp.array2d(dtype=float),
 ):
-    """Wave gauges: height [m] (tank frame) of the highest fluid particle's top within dx/2 of each
-    gauge line, shape (n_gauges, 1), initialised to -inf by the caller. Launch dim (n_fluid, n_gauges)."""
-    i, g = wp.tid()
-    x_i = x[i] - offset
-    if wp.abs(x_i[0] - gauge_x[g]) <= 0.5 * params.dx:
-        wp.atomic_max(height, g, 0, x_i[1] + 0.5 * params.dx)
+    """Wave gauges: the fluid's kernel sum sum_j V_j W(q - x_j) [-] at points q = (gauge_x, y0 + k dy)
+    of each gauge line (tank frame [m]); launch dim (n_gauges, n_points). About 1 in the water, 1/2 on
+    a flat surface, below 0.35 around a lone drop."""
+    g, k = wp.tid()
+    q = wp.vec2(gauge_x[g], y0 + float(k) * dy) + offset
+    s = float(0.0)
+    for j in wp.hash_grid_query(grid, wp.vec3(q[0], q[1], 0.0), params.h):
+        if j < params.n_fluid:
+            r = wp.length(q - x[j])
+            if r < params.h:
+                s += params.vol * kernel_w(r, params.h, params.w0)
+    fraction[g, k] = s
 
 
 @wp.kernel
