@@ -1,10 +1,11 @@
 """The improved ISPH time step (Shamsoddini 2018), one stage per kernel launch.
 
-Per step, as in the paper: neighbours -> geometry (B, div r, free surface) -> shifting with Taylor
-correction -> [eddy viscosity] -> predictor V* -> pressure Poisson equation for the fluid, alternated
-with the walls' and dummies' Neumann pressure (Eq. 18) -> velocity correction and drift. Shifting runs at the start of a step, on
-that step's fresh neighbour lists, rather than at the end of the previous one: the same sequence of
-operations with one neighbour search per step instead of two.
+Per step, as in the paper: [tank motion] -> neighbours -> geometry (div r and free surface, wall
+wetting, B) -> shifting with Taylor correction -> [eddy viscosity] -> predictor V* -> pressure Poisson
+equation for the fluid, alternated with the walls' and dummies' Neumann pressure (Eq. 18) -> velocity
+correction and drift -> [walls move]. Shifting runs at the start of a step, on that step's fresh
+neighbour lists, rather than at the end of the previous one: the same sequence of operations with one
+neighbour search a step instead of two. Bracketed stages run only when the case needs them.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ from .pressure import PRESSURE_SOLVERS, PPESystem
 class ISPHSolver:
     """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
 
-    Scratch (device arrays): ``corr`` B_i, (n_rows,) mat22; ``div_r`` (n_rows,); ``row_type`` (n_rows,) int32; ``nu_t`` [m^2/s] (n_rows,); ``v_star`` [m/s]
-    (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any frame force on
-    the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18.
+    Scratch (device arrays): ``nbr``, ``nbr_count`` neighbour lists (n * max_neighbors,), (n,);
+    ``corr`` B_i (n,) mat22; ``div_r`` (n,); ``row_type`` (n_rows,) int32; ``nu_t`` [m^2/s] (n_rows,);
+    ``v_star`` [m/s] (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any
+    frame force on the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18;
+    ``tank`` (3,) vec2: the tank's displacement, velocity, acceleration for the coming step.
     """
 
     def __init__(self, model: Model):
