@@ -72,3 +72,16 @@ def test_fluid_inside_a_baffle_is_an_error():
         make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}, {"min": [0.36, 0.02], "max": [0.44, 0.1]}],
                   baffles=[{"kind": "plate", "min": [0.35, 0.0], "max": [0.45, 0.12]}])
     assert "fluid[1].min" in str(err.value) and "baffles[0]" in str(err.value)
+
+
+def test_closed_tank_has_a_lid(wp):
+    from warpsph.builder import build_particles
+
+    case = make_case(tank={"length": 0.8, "height": 0.4, "closed": True})
+    ps = build_particles(case)
+    solid = ps.x[ps.n_fluid:]
+    lid = solid[:, 1] > 0.4
+    assert lid.sum() == (32 + 2 * 3) * 3  # three rows above the lid line, across the tank and its side walls
+    walls = ps.x[ps.n_fluid: ps.n_fluid + ps.n_wall]
+    row = np.isclose(walls[:, 1], 0.4125) & (walls[:, 0] > 0) & (walls[:, 0] < 0.8)
+    assert np.allclose(ps.wall_normal[row], [0.0, -1.0])

@@ -55,10 +55,11 @@ def baffle_rectangles(case) -> list[tuple[float, float, float, float]]:
 OFFSETS = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]  # axis first
 
 
-def solid_layout(nx: int, ny: int, rows: int, dx: float, rects):
+def solid_layout(nx: int, ny: int, rows: int, dx: float, rects, closed: bool = False):
     """Cells of the solids (tank walls and baffles) on the lattice, with their depth and wall partner.
 
-    The grid covers i in [-R, nx + R), j in [-R, ny) with R = rows + 1 (the tank is open at the top).
+    The grid covers i in [-R, nx + R), j in [-R, ny) with R = rows + 1, and j up to ny + R with a
+    lid (closed tank; else the tank is open at the top).
     A cell is solid outside the tank's interior or where its centre lies inside a baffle. Its depth
     is the Chebyshev distance, in cells, to the nearest fluid cell: 1 is a wall particle, 2..R a dummy;
     deeper cells are left out. A dummy's partner is a neighbour one layer shallower, followed to a
@@ -66,9 +67,9 @@ def solid_layout(nx: int, ny: int, rows: int, dx: float, rects):
     fluid-domain mask over the interior (nx, ny)).
     """
     R = rows + 1
-    i, j = np.meshgrid(np.arange(-R, nx + R), np.arange(-R, ny), indexing="ij")
+    i, j = np.meshgrid(np.arange(-R, nx + R), np.arange(-R, ny + (R if closed else 0)), indexing="ij")
     cx, cy = (i + 0.5) * dx, (j + 0.5) * dx
-    solid = (i < 0) | (i >= nx) | (j < 0)
+    solid = (i < 0) | (i >= nx) | (j < 0) | (j >= ny)
     for x0, y0, x1, y1 in rects:
         solid |= (cx > x0) & (cx < x1) & (cy > y0) & (cy < y1)
     depth = np.where(solid, np.iinfo(np.int32).max, 0).astype(np.int64)
@@ -86,7 +87,7 @@ def solid_layout(nx: int, ny: int, rows: int, dx: float, rects):
             depth[take] = k
             partner[take] = nb_partner[take] if k > 1 else idx[take]
     keep = solid & (depth <= R)
-    fluid_domain = ~solid[R : R + nx, R:]
+    fluid_domain = ~solid[R : R + nx, R : R + ny]
     return idx[keep], depth[keep], partner[keep], fluid_domain
 
 
@@ -130,13 +131,14 @@ def build_particles(case) -> ParticleSet:
     nx = int(round(case.tank.length / dx))
     ny = int(round(case.tank.height / dx))
     rows = dummy_rows_for(case.particles.support_ratio)
-    cells, depth, partner, fluid_domain = solid_layout(nx, ny, rows, dx, baffle_rectangles(case))
+    cells, depth, partner, fluid_domain = solid_layout(nx, ny, rows, dx, baffle_rectangles(case),
+                                                       closed=getattr(case.tank, "closed", False))
     fluid = seed_fluid([(b.min, b.max) for b in case.fluid], dx, fluid_domain)
     walls, dummies, partner = cells[depth == 1], cells[depth > 1], partner[depth > 1]
 
     # each dummy's wall particle, by its cell
     R = rows + 1
-    key = lambda c: (c[:, 0] + R) * (ny + R + 1) + (c[:, 1] + R)  # noqa: E731
+    key = lambda c: (c[:, 0] + R) * (ny + 2 * R + 1) + (c[:, 1] + R)  # noqa: E731
     order = np.argsort(key(walls))
     pos = np.searchsorted(key(walls)[order], key(partner))
     assert np.all(key(walls)[order][np.minimum(pos, len(walls) - 1)] == key(partner))

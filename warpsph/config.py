@@ -71,6 +71,7 @@ class Tank(_Table):
     """[tank]: rectangular tank, origin at the bottom-left inner corner."""
     length: Pos                                           # [m] inner length (x)
     height: Pos                                           # [m] inner height (y)
+    closed: bool = False                                  # a lid at y = height (sloshing tanks)
 
 
 class FluidBlock(_Table):

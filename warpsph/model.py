@@ -58,6 +58,7 @@ class Model:
         self.h = case.particles.support_ratio * self.dx
         self.tank_length = case.tank.length
         self.tank_height = case.tank.height
+        self.tank_lid = case.tank.height if getattr(case.tank, "closed", False) else 1.0e30  # [m]
         self.gravity = tuple(case.fluid_properties.gravity)
         self.density = case.fluid_properties.density
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)

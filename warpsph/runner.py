@@ -163,7 +163,7 @@ class Simulation:
             i = int(np.argmax(bad))
         elif what == "outside":
             q = x[:, 0] - self.tank_offset()
-            out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx)
+            out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx) | (x[:, 1] > m.tank_lid + m.dx)
             i = int(np.argmax(out))
         else:
             i = int(np.nanargmax(np.linalg.norm(v, axis=1)))

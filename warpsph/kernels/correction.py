@@ -68,6 +68,7 @@ def keep_inside_tank(
     tank_offset: wp.array(dtype=wp.vec2),
     wall_velocity: wp.array(dtype=wp.vec2),
     tank_length: float,
+    tank_lid: float,
     baffles: wp.array(dtype=wp.vec4),
     params: SPHParams,
     # outputs
@@ -104,6 +105,11 @@ def keep_inside_tank(
         u = wp.vec2(u[0], wp.max(u[1], 0.0))
         if q[1] < gap:
             q = wp.vec2(q[0], gap)
+            hit = 1
+    if q[1] > tank_lid - near:
+        u = wp.vec2(u[0], wp.min(u[1], 0.0))
+        if q[1] > tank_lid - gap:
+            q = wp.vec2(q[0], tank_lid - gap)
             hit = 1
     for b in range(baffles.shape[0]):  # (x0, y0, x1, y1) in the tank frame: the same, from outside
         r = baffles[b]

@@ -4,7 +4,7 @@
 UNcorrected gradient (with B applied it would be identically 2 and detect nothing): a fluid particle
 is on the free surface where it is below ``fs_threshold``. A wall particle is submerged (a pressure
 unknown) when a fluid particle lies within its support at its level or above it (against the
-effective gravity g - a_wall); else it is above the surface and counts as air (``is_air``).
+effective gravity g - a_wall), or, for a wall facing down (a lid, a baffle's underside), anywhere in it; else it is above the surface and counts as air (``is_air``).
 ``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support), over the neighbours that are not air.
 """
 
@@ -93,6 +93,7 @@ def detect_free_surface(
 def classify_walls(
     x: wp.array(dtype=wp.vec2),
     kind: wp.array(dtype=wp.int32),
+    wall_normal: wp.array(dtype=wp.vec2),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
@@ -109,10 +110,11 @@ def classify_walls(
     if g > 0.0:
         up = -f / g
     submerged = int(0)
+    ceiling = wp.dot(wall_normal[wp.tid()], up) < -0.5  # a lid or a baffle's underside: fluid comes from below
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params.max_neighbors)
         if kind[j] == FLUID:
-            if wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
+            if ceiling or wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
                 if wp.length(x[j] - x_i) < params.h:
                     submerged = 1
     if submerged != 0:

@@ -103,7 +103,10 @@ class ISPHSolver:
             geometry.detect_free_surface, m.n_fluid, [s.x, *nl, m.params],
             [self.div_r, self.row_type],
         )
-        self._launch(geometry.classify_walls, m.n_wall, [s.x, m.kind, *nl, self.wall_force, m.params], [self.row_type])
+        self._launch(
+            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, *nl, self.wall_force, m.params],
+            [self.row_type],
+        )
         self._launch(
             geometry.compute_correction, m.n, [s.x, m.kind, self.row_type, m.dummy_wall, *nl, m.params], [self.corr]
         )
@@ -175,7 +178,7 @@ class ISPHSolver:
         self._launch(
             correction.keep_inside_tank,
             m.n_fluid,
-            [self.tank_offset, self.wall_velocity, m.tank_length, self.baffles, m.params],
+            [self.tank_offset, self.wall_velocity, m.tank_length, m.tank_lid, self.baffles, m.params],
             [self.x_new, s.v, self.wall_contacts],
         )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
@@ -248,7 +251,7 @@ class ISPHSolver:
         m = self.model
         self.stats.zero_()
         lo = wp.vec2(offset - margin, -margin)
-        hi = wp.vec2(offset + m.tank_length + margin, 1.0e30)
+        hi = wp.vec2(offset + m.tank_length + margin, m.tank_lid + margin)
         self._launch(diagnostics.reduce_fluid_stats, m.n_fluid, [s.x, s.v, s.p, lo, hi], [self.stats])
         st = self.stats.numpy()
         return {
