@@ -100,6 +100,7 @@ class Solver(_Table):
     free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
     max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
     wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] PPE solves a step, each followed by the walls' Neumann update
+    divergence_relaxation: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] share of the last step's divergence removed a step (1: the paper)
 
 
 class _Probe(_Table, tag_field="kind"):

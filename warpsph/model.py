@@ -83,6 +83,7 @@ class Model:
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
+        prm.divergence_relaxation = s.divergence_relaxation
         prm.n_fluid = self.n_fluid
         prm.n_rows = self.n_rows
         prm.max_neighbors = case.particles.max_neighbors

@@ -32,6 +32,7 @@ wp.set_module_options({"enable_backward": False})
 def assemble_ppe(
     x: wp.array(dtype=wp.vec2),
     v_star: wp.array(dtype=wp.vec2),
+    v_old: wp.array(dtype=wp.vec2),
     p: wp.array(dtype=float),
     kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
@@ -47,7 +48,9 @@ def assemble_ppe(
     rhs: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
 ):
-    """Weights, diagonal, right-hand side [Pa/m^2] and div V* [1/s] of each fluid row (i < n_fluid)."""
+    """Weights, diagonal, right-hand side [Pa/m^2] and div V* [1/s] of each fluid row (i < n_fluid).
+
+    v_old: V^n [m/s] (walls: their velocity), for the divergence relaxation."""
     i = wp.tid()
     cap = params.max_neighbors
     n = nbr_count[i]
@@ -65,6 +68,8 @@ def assemble_ppe(
     d = float(0.0)
     b = float(0.0)
     div = float(0.0)
+    div_old = float(0.0)
+    vo_i = v_old[i]
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
     grad_p = wp.vec2(0.0, 0.0)  # <grad p>_i of the current pressure
     for k in range(n):
@@ -76,6 +81,7 @@ def assemble_ppe(
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
+            div_old += params.vol * wp.dot(v_old[j] - vo_i, grad_w_ij)
             grad_p += (params.vol * (p[j] - p_i)) * grad_w_ij
             if params.symmetric_laplacian != 0 and j < params.n_fluid:
                 grad_w_ij = 0.5 * (b_i + corr[j]) * grad_w
@@ -91,7 +97,10 @@ def assemble_ppe(
         weight[i * cap + k] = w
     diag[i] = d
     div_v[i] = div
-    rhs[i] = b - params.rho * div / dt[0] + wp.dot(c_i, grad_p)
+    # the divergence V^n still has (the projection is approximate) is removed at the rate
+    # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt
+    gamma = params.divergence_relaxation
+    rhs[i] = b - params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + wp.dot(c_i, grad_p)
 
 
 @wp.func
