@@ -189,13 +189,14 @@ def jacobi_finish_pair(
     if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
         more = 0
     go[0] = more
+    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
     scalars[6] = 0.0
     if more != 0:
         scalars[3] = 0.0
 
 
 # -- preconditioned conjugate gradients, with the scalars on the device -----------------------------
-# scalars: [0] r.z, [1] d.Ad, [2] new r.z, [3] r.r, [4] b.b, [5] tol^2 b.b; iters[0]: iterations;
+# scalars: [0] r.z, [1] d.Ad, [2] new r.z, [3] r.r, [4] b.b, [5] tol^2 b.b, [7] iterations; iters[0]: iterations;
 # go[0]: 1 while iterating (the condition of wp.capture_while: a captured graph loops on the device)
 CG_RZ, CG_PAP, CG_RZ_NEW, CG_RR, CG_BB, CG_TARGET = 0, 1, 2, 3, 4, 5
 
@@ -309,6 +310,7 @@ def cg_finish_iteration(
     if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
         more = 0
     go[0] = more
+    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
     scalars[1] = 0.0
     scalars[2] = 0.0
     if more != 0:
@@ -331,5 +333,6 @@ def cg_set_target(
     if scalars[3] <= scalars[5] or max_iterations <= 0:
         more = 0
     go[0] = more
+    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
     if more != 0:
         scalars[3] = 0.0

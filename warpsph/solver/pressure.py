@@ -87,8 +87,8 @@ class PressureSolver:
 
     def solve(self, p) -> None:
         self.start(p)
-        self.iterations = int(self.iters.numpy()[0])
         sc = self.scalars.numpy()
+        self.iterations = int(sc[7])
         self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
 
 
