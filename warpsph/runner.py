@@ -132,9 +132,14 @@ class Simulation:
     def _set_tank(self, t: float):
         x, v, a = self.motion.state(t)
         self.solver.set_tank(x, v, a, self.motion.frame)
-        if t == 0.0:  # walls at the start position, fluid at rest in the tank's frame
+        if t == 0.0:  # the case is built where the motion puts the tank at t = 0 (x(0) of any motion)
             self.solver.apply_tank_motion(self.state)
             self.solver.move_boundary(self.state)
+            if self.motion.frame == "inertial" and x != 0.0:  # the fluid, at rest, in the displaced tank
+                nf = self.model.n_fluid
+                xs = self.state.x.numpy()
+                xs[:nf, 0] += np.float32(x)
+                self.state.x.assign(xs)
 
     def tank_offset(self) -> float:
         """The tank's displacement [m] in the frame the equations are solved in (0 in the tank frame)."""
