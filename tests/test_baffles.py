@@ -8,7 +8,7 @@ import pytest
 
 from conftest import make_case
 
-RHO, G = 1000.0, 9.81
+RHO, G, H = 1000.0, 9.81, 0.3
 
 
 def test_layout_around_a_vertical_baffle(wp):
@@ -38,19 +38,22 @@ def test_still_water_beside_baffles(wp):
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
                      baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15},
-                              {"kind": "horizontal", "side": "right", "y": 0.2, "length": 0.2}])
+                              {"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2}])
     sim = Simulation(case, "cpu")
     sim.advance(1.0)
     d = sim.particles()
     nf, dx = sim.model.n_fluid, sim.model.dx
     x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
     assert np.linalg.norm(v, axis=1).max() < 0.01 * math.sqrt(G * 0.3)
-    # the reference's surface is the top particle row as it is now: in 1 s the rows settle and the
-    # top one rises by about dx / 20 (0.5 mm, 5 Pa: 2 % of the pressure a row below it)
-    y_top = x[np.abs(x[:, 0] - 0.3375) < 3 * dx, 1].max()
-    line = (np.abs(x[:, 0] - 0.3375) < 0.6 * dx) & (x[:, 1] < y_top - 0.5 * dx)  # beside the vertical baffle
-    ref = RHO * G * (y_top - x[line, 1])
-    assert line.sum() > 5 and np.all(np.abs(p[line] - ref) <= 0.02 * ref)
+    # the reference is the depth the case asked for: the fluid block's top, H = 0.3 m (p = 0 on the
+    # water's surface, dx / 2 above the top row). Beside the vertical baffle, and above and below the
+    # horizontal one (its underside is a ceiling: the pressure there is still rho g (H - y)).
+    # Measured (CPU): 0.2 % at most.
+    for x_line in (0.3375, 0.7125):
+        line = (np.abs(x[:, 0] - x_line) < 0.6 * dx) & (x[:, 1] < H - dx)
+        ref = RHO * G * (H - x[line, 1])
+        err = np.abs(p[line] - ref) / ref
+        assert line.sum() > 5 and err.max() <= 0.01, (x_line, err.max())
     assert int(sim.solver.wall_contacts.numpy()[0]) == 0
 
 
@@ -92,9 +95,9 @@ def test_closed_tank_has_a_lid(wp):
 def test_a_baffle_holds_two_levels_apart(wp):
     """Still water 0.2 m deep left of a tall vertical baffle of the default thickness (4 dx), 0.1 m
     right: each face carries its own side's hydrostatic pressure and the fluid stays at rest. Net
-    horizontal force on the baffle: rho g (yl^2 - yr^2) / 2 with y the level of p = 0, the top
-    particle row on each side (as in the still tank); 2 % for reading the pressure at the wall
-    particles' rows. (A two-row baffle let the far face's pressure through: config.baffle_min_rows.)"""
+    horizontal force on the baffle: rho g (h_l^2 - h_r^2) / 2 with h the depth asked for on each side
+    (p = 0 on the water's surface, as in the still tank); 2 %. (A two-row baffle let the far face's
+    pressure through: config.baffle_min_rows.)"""
     from warpsph.runner import Simulation
 
     dx = 0.0125
@@ -105,7 +108,7 @@ def test_a_baffle_holds_two_levels_apart(wp):
     sim = Simulation(case, "cpu")
     x0 = sim.particles_init.x[: sim.model.n_fluid]
     left = x0[:, 0] < 0.2
-    y_l, y_r = x0[left, 1].max(), x0[~left, 1].max()
+    y_l, y_r = 0.2, 0.1
     sim.advance(0.5)
     d = sim.particles()
     nf = sim.model.n_fluid

@@ -70,11 +70,13 @@ def test_ko_copy_matches_the_shared_data():
 
 def test_hydrostatic_errors():
     x = lattice(32, 12, 0.025)
-    y_top = x[:, 1].max()
-    p = 1000 * 9.81 * (y_top - x[:, 1])
-    assert M.hydrostatic_line_error(x, p, y_top, 0.4, 0.025) < 1e-12
-    assert M.hydrostatic_line_error(x, 1.01 * p, y_top, 0.4, 0.025) == pytest.approx(0.01)
-    assert M.hydrostatic_rms(x, p + 29.43, y_top, 0.025, 0.3) == pytest.approx(0.01)  # 29.43 Pa = 1 % of rho g h
+    surface = x[:, 1].max() + 0.0125  # the water's surface, dx / 2 above the top row
+    p = 1000 * 9.81 * (surface - x[:, 1])
+    assert M.hydrostatic_line_error(x, p, surface, 0.4, 0.025) < 1e-12
+    assert M.hydrostatic_line_error(x, 1.01 * p, surface, 0.4, 0.025) == pytest.approx(0.01)
+    assert M.hydrostatic_rms(x, p + 29.43, surface, 0.025, 0.3) == pytest.approx(0.01)  # 29.43 Pa = 1 % of rho g h
+    # p = 0 on the top row's centres (half a spacing low) is caught: 2 rows down, 1/5 low
+    assert M.hydrostatic_line_error(x, 1000 * 9.81 * (surface - 0.0125 - x[:, 1]), surface, 0.4, 0.025) > 0.15
 
 
 def test_neighbour_pairs_match_brute_force():
@@ -253,10 +255,9 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
 # solver's clustering guard stops at; its pressure noise (3.9 to 4.6 %) stays under the map's 5 %.
 MARGINAL = {"sloshing"}
 
-KNOWN = {  # measured on the CPU, 2026-12-14 17:00, with the lead's Fickian shift and pair collisions
-    "dam_break": "clustering: at a/20, 1.1 to 1.4 % of the fluid particles have a neighbour nearer than dx/2 "
-                 "at t = 0.3 s (the map's limit: 1 %); pressure jitter 3.5 to 5.1 % of rho g h, no voids",
-}
+# Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
+# map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
+KNOWN: dict = {}
 
 
 @pytest.mark.parametrize("case", [

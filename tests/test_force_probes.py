@@ -1,14 +1,13 @@
 """Force probes: the fluid's pressure force on a wall group, against hydrostatics.
 
 On the lattice each wall particle carries its wetted faces (dx each), so the force is the midpoint
-sum of -p n dx along the wall. Two discretisation facts set the references:
-- the fluid's p = 0 is imposed on its top particle row, half a spacing below the nominal surface H
-  (as in tests/test_still_tank.py), so a vertical wall's force is rho g H (H - dx) / 2: the midpoint
-  sum of the linear profile that vanishes at H - dx/2 (lower than rho g H^2 / 2 by the fraction dx / H);
+sum of -p n dx along the wall. The references are the physical ones:
+- p = 0 on the water's surface H (as in tests/test_still_tank.py), so a vertical wall's force is
+  rho g H^2 / 2: the midpoint sum of the linear profile over the wall's wetted rows is exact;
 - a horizontal face's wall particles sit half a spacing inside the solid, where the hydrostatic
-  extension reads rho g (H - y_face): the bottom's force is -rho g H L with no such offset.
-The solver holds still water hydrostatic to well under 1 % (still-tank test); the bounds are 1 % of
-the force beside the exact discrete references.
+  extension reads rho g (H - y_face): the bottom's force is -rho g H L.
+The bounds are 1 % of the force. (With p = 0 on the top row's centres, the old condition, a vertical
+wall read rho g H (H - dx) / 2, 8 % low at dx / H = 1 / 12: these tests fail on it.)
 """
 
 import numpy as np
@@ -58,7 +57,7 @@ def test_hydrostatic_forces_on_the_tank(wp):
     sim.advance(1.0)
     f = _forces(sim)
     side = RHO * G * H**2 / 2  # 441 N/m
-    assert f["right"][0] == pytest.approx(RHO * G * H * (H - DX) / 2, rel=0.01)  # the wall pushed outwards (+x)
+    assert f["right"][0] == pytest.approx(RHO * G * H * H / 2, rel=0.01)  # the wall pushed outwards (+x)
     assert abs(f["right"][0] - side) <= (DX / H + 0.01) * side  # against the nominal depth
     assert f["left"][0] == pytest.approx(-f["right"][0], rel=0.01)
     assert f["bottom"][1] == pytest.approx(-RHO * G * H * L, rel=0.01)  # the fluid pushes the bottom down
@@ -95,7 +94,7 @@ def test_force_columns_in_the_run_outputs(wp, tmp_path):
     assert Run(case, str(tmp_path), device="cpu", quiet=True).execute() == 0
     table = read_probes(tmp_path / "probes.csv")
     assert list(table) == ["t", "p", "F_fx", "F_fy"] and len(table["t"]) == 3
-    assert table["F_fx"][-1] == pytest.approx(RHO * G * H * (H - DX) / 2, rel=0.01)
+    assert table["F_fx"][-1] == pytest.approx(RHO * G * H * H / 2, rel=0.01)
     meta = json.loads((tmp_path / "probes.meta.json").read_text())
     assert meta == {"t": "s", "p": "Pa", "F_fx": "N/m", "F_fy": "N/m"}
 

@@ -59,10 +59,10 @@ def test_standing_wave_start_layout(seeding):
         assert np.all((top < eta_c) & (top + dx >= eta_c))
     else:  # the top row follows the curve, half a (stretched) spacing below it
         assert np.allclose(top, eta_c - 0.5 * dx * eta_c / DEPTH, atol=1e-9)
-    # warm start: hydrostatic below the local top row (p = 0 there)
+    # warm start: hydrostatic below the curve (p = 0 on the water's surface, above the top row)
     col0 = np.nonzero(cols == 0)[0]
-    assert p[col0].max() == pytest.approx(RHO * G * (top[0] - x[col0, 1].min()), rel=1e-6)
-    assert p[col0[np.argmax(x[col0, 1])]] == 0.0
+    surface0 = DEPTH + a * np.cos(np.pi * x[col0, 0] / L_TANK)
+    np.testing.assert_allclose(p[col0], RHO * G * (surface0 - x[col0, 1]), rtol=1e-6)
 
 
 def test_flat_start_unchanged():

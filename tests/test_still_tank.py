@@ -1,47 +1,57 @@
-"""Still tank: after 2 s the water is still hydrostatic and still, and no particle crossed a wall.
+"""Still tank: the water stays hydrostatic and still, against the depth the case asked for.
 
-Test size: 0.8 m x 0.4 m tank, 0.3 m of water at dx = 0.025 m (384 fluid particles).
-The discrete free surface is the top particle row, where p = 0 is imposed (half a spacing below the
-water's nominal surface h); the hydrostatic reference is therefore rho g (y_top - y). Against the
-nominal h the pressure is lower by rho g dx / 2 everywhere (checked too).
+The reference is rho g (H - y) with H the fluid block's top (0.3 m), the water's surface: p = 0
+there, half a spacing above the top particle row (``[solver] surface_pressure = "depth"``). Checked at
+every particle row from 0.1 H to 0.9 H, at three spacings, in an open and a closed tank; the wall
+probes from 0.1 H to 0.8 H (higher up a probe's support is cut by the surface).
+Measured (CPU, 1 s): particles within 0.9 % (dx = 25 mm, at 0.9 H) and 0.6 % (12.5 mm); probes
+within 0.7 % up to 0.8 H. With p = 0 on the surface particles' centres ("zero") the same rows read
+5 % low at 0.1 H and 33 % low at 0.9 H (dx = 25 mm).
 """
 
 import math
 
 import numpy as np
+import pytest
 
 from conftest import make_case
 
 RHO, G, H = 1000.0, 9.81, 0.3
+HEIGHTS = (0.1, 0.3, 0.5, 0.7, 0.8)
 
 
-def test_still_tank_stays_hydrostatic_and_still(wp):
+@pytest.mark.parametrize("dx, closed", [(0.025, False), (0.02, True), (0.0125, False)])
+def test_still_tank_stays_hydrostatic_and_still(wp, dx, closed):
     from warpsph.runner import Simulation
 
     case = make_case(
-        time={"end": 2.0, "output_interval": 0.5},
-        probes=[{"name": "p_bottom", "kind": "pressure", "position": [0.4, 0.0]},
-                {"name": "surface", "kind": "wave_gauge", "x": 0.4}],
+        time={"end": 1.0, "output_interval": 0.5},
+        particles={"spacing": dx},
+        tank={"length": 0.8, "height": 0.4, "closed": closed},
+        probes=[{"name": f"p{k}", "kind": "pressure", "position": [0.8, f * H]} for k, f in enumerate(HEIGHTS)]
+        + [{"name": "surface", "kind": "wave_gauge", "x": 0.4}],
     )
     sim = Simulation(case, "cpu")
-    sim.advance(2.0)
+    sim.advance(1.0)
     d = sim.particles()
-    nf, dx = sim.model.n_fluid, sim.model.dx
+    nf = sim.model.n_fluid
     x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
-    y_top = sim.particles_init.x[:nf, 1].max()
-    # pressure on the vertical line at mid-tank, below the top row
-    line = (np.abs(x[:, 0] - 0.4) < 0.6 * dx) & (x[:, 1] < y_top - 0.5 * dx)
-    assert line.sum() >= 10
-    ref = RHO * G * (y_top - x[line, 1])
-    assert np.all(np.abs(p[line] - ref) <= 0.02 * ref)
-    ref_nominal = RHO * G * (H - x[line, 1])
-    assert np.all(np.abs(p[line] - ref_nominal) <= 0.02 * ref_nominal + RHO * G * dx / 2)
+    # every particle from 0.1 H to 0.9 H, against the water's nominal surface H
+    band = (x[:, 1] >= 0.1 * H - 0.5 * dx) & (x[:, 1] <= 0.9 * H + 0.5 * dx)
+    assert band.sum() >= 50
+    ref = RHO * G * (H - x[band, 1])
+    err = np.abs(p[band] - ref) / ref
+    assert err.max() <= 0.01, f"worst {err.max():.4f} at y = {x[band, 1][np.argmax(err)]:.4f} m"
     # still: max speed below 1 % of sqrt(g h)
     speed = np.linalg.norm(v, axis=1)
     assert speed.max() < 0.01 * math.sqrt(G * H)
     # no particle crossed a wall (the fluid lattice starts dx/2 inside; allow a quarter spacing)
     assert x[:, 0].min() > 0.25 * dx and x[:, 0].max() < 0.8 - 0.25 * dx and x[:, 1].min() > 0.25 * dx
-    # probes: bottom pressure and surface height
+    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+    # the right wall's probes and the surface gauge
     probes = sim.probe_values()
-    assert abs(probes["p_bottom"] - RHO * G * (y_top - 0.0)) < 0.02 * RHO * G * H
+    for k, f in enumerate(HEIGHTS):
+        expected = RHO * G * H * (1.0 - f)
+        assert abs(probes[f"p{k}"] - expected) <= 0.01 * expected, (f, probes[f"p{k}"], expected)
     assert abs(probes["surface"] - H) < 0.25 * dx
+

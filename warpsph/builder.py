@@ -238,18 +238,17 @@ def build_particles(case) -> ParticleSet:
     kind = np.concatenate(
         [np.full(n_fluid, FLUID), np.full(n_wall, WALL), np.full(len(dummies), DUMMY)]
     ).astype(np.int32)
-    p = hydrostatic_pressure(x, kind, dx, case)
+    p = hydrostatic_pressure(x, kind, dx, case, None if surface is None else surface[1])
     normal = wall_normals(walls, fluid_domain)
     face, group = wall_faces(walls, fluid_domain, dx, baffle_rectangles(case))
     return ParticleSet(x, kind, dummy_wall, normal, p, n_fluid, n_wall, len(dummies), rows, face, group)
 
 
-def hydrostatic_pressure(x, kind, dx, case) -> np.ndarray:
-    """Initial pressure: rho |g| (top of the fluid column above - y), zero at the top fluid row.
+def hydrostatic_pressure(x, kind, dx, case, eta=None) -> np.ndarray:
+    """Initial pressure: rho |g| (surface above - y), zero on the water's surface: a standing-wave
+    start's curve eta(x) ([initial_surface]), else dx / 2 above each column's top fluid particle.
 
-    Column by column, so a standing-wave start ([initial_surface]) gets the hydrostatic pressure of
-    its local depth. Only a warm start for the first pressure solve; columns outside the fluid take
-    the nearest one.
+    Only a warm start for the first pressure solve; columns outside the fluid take the nearest one.
     """
     g = math.hypot(*case.fluid_properties.gravity)
     rho = case.fluid_properties.density
@@ -261,6 +260,9 @@ def hydrostatic_pressure(x, kind, dx, case) -> np.ndarray:
     col = np.clip(np.floor(x[:, 0] / dx).astype(int), 0, nx - 1)
     top = np.full(nx, -np.inf)
     np.maximum.at(top, col[fluid], x[fluid, 1])
+    surface = top[col] + 0.5 * dx
+    if eta is not None:
+        surface = eta(np.clip(x[:, 0], 0.0, case.tank.length))
     has = np.isfinite(top[col])
-    p[has] = rho * g * np.maximum(top[col][has] - x[has, 1], 0.0)
+    p[has] = rho * g * np.maximum(surface[has] - x[has, 1], 0.0)
     return p

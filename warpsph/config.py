@@ -102,6 +102,7 @@ class Solver(_Table):
     shifting_model: Literal["paper", "fickian"] = "fickian"  # dr = -A h^2 sum V grad W_ij (Lind 2012), or the paper's eps sum V r_ij W_ij
     kernel_correction: bool = True                        # renormalise kernel gradients
     free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
+    surface_pressure: Literal["depth", "zero"] = "depth"  # surface particles: p at dx/2 under the surface (p = 0 on the water's surface), or p = 0 on their centres
     max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
     wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] PPE solves a step, each followed by the walls' Neumann update
     wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1)] = 0.0  # [-] tolerance of the solves before the last (0: tolerance)

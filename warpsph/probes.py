@@ -78,7 +78,7 @@ class ProbeSet:
         if self._forces:
             self.group_force.zero_()
             wp.launch(kp.sum_wall_forces, dim=m.n_wall,
-                      inputs=[state.p, solver.row_type, m.wall_group, m.wall_face, m.params],
+                      inputs=[state.p, solver.row_type, m.wall_group, m.wall_face, solver.wall_force, m.params],
                       outputs=[self.group_force], device=d)
             per_group = self.group_force.numpy().astype(np.float64)
             for k in self._forces:

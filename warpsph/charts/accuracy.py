@@ -4,9 +4,9 @@ No Warp here (the runs are ``warpsph run`` processes).
 Validation cases and their error:
 - dam_break: the front against Koshizuka & Oka, mean |relative error| of Z/a over their points with
   T in [0.8, 3.0] (metrics.ko_front_error); the run ends at t = 0.25 s (T = 2.9).
-- still_tank: after 2 s, the largest relative error of the pressure against rho g (y_top - y) on the
-  vertical line at mid-tank, below the top row (metrics.hydrostatic_line_error, as
-  tests/test_still_tank.py).
+- still_tank: after 2 s, the largest relative error of the pressure against rho g (h - y), h the
+  water's depth the case asked for, on the vertical line at mid-tank, below the top row
+  (metrics.hydrostatic_line_error, as tests/test_still_tank.py).
 - sloshing_period: a free mode-1 standing wave, benchmarks/linear_sloshing.py's free_wave (tank 0.4 m
   long, 0.2 m deep, its amplitude and length of run, its gauge and its fit of the period), as a case
   file run by ``warpsph run``: |T_measured / T_linear theory - 1|.
@@ -164,9 +164,8 @@ def measure(spec: Spec, rec: dict) -> dict:
         fr = runs.frames(d, max_frames=1000)
         if rec["status"] != "completed" or len(fr) < 2 or abs(fr[-1]["t"] - case.end) > 1e-6:
             return {"error": math.nan}
-        y_top = float(fr[0]["x"][:, 1].max())
         last = fr[-1]
-        err = metrics.hydrostatic_line_error(last["x"], last["p"], y_top, case.length / 2, case.spacing,
+        err = metrics.hydrostatic_line_error(last["x"], last["p"], case.depth, case.length / 2, case.spacing,
                                              case.density, case.g)
         return {"error": err, "t": last["t"]}
     if spec.case_name == "sloshing_period":

@@ -58,27 +58,29 @@ def ko_front_error(t, front, a: float = 0.146, g: float = 9.81, window=KO_WINDOW
     return {"mean_abs": float(np.mean(np.abs(err))), "T": ref[:, 0].tolist(), "error": err.tolist()}
 
 
-def hydrostatic_line_error(x, p, y_top: float, x_line: float, dx: float, rho: float = 1000.0,
+def hydrostatic_line_error(x, p, surface: float, x_line: float, dx: float, rho: float = 1000.0,
                            g: float = 9.81) -> float:
     """Still tank, as tests/test_still_tank.py measures it: on the vertical line |x - x_line| < 0.6 dx,
-    below the top row (y < y_top - dx/2), the largest |p - rho g (y_top - y)| / (rho g (y_top - y)).
-    y_top is the initial top particle row, where p = 0 is imposed. NaN with no particle on the line."""
+    below the top row (y < surface - dx), the largest |p - rho g (surface - y)| / (rho g (surface - y)).
+    surface is the water's surface the case asked for (the fluid block's top, dx / 2 above the top
+    particle row). NaN with no particle on the line."""
     x, p = np.asarray(x, dtype=float), np.asarray(p, dtype=float)
-    line = (np.abs(x[:, 0] - x_line) < 0.6 * dx) & (x[:, 1] < y_top - 0.5 * dx)
+    line = (np.abs(x[:, 0] - x_line) < 0.6 * dx) & (x[:, 1] < surface - dx)
     if not line.any():
         return math.nan
-    ref = rho * g * (y_top - x[line, 1])
+    ref = rho * g * (surface - x[line, 1])
     return float(np.max(np.abs(p[line] - ref) / ref))
 
 
-def hydrostatic_rms(x, p, y_top: float, dx: float, depth: float, rho: float = 1000.0, g: float = 9.81) -> float:
-    """Still tank, the whole fluid: rms of p - rho g (y_top - y) over the particles below the top row,
-    divided by rho g depth (depth: the water's nominal depth)."""
+def hydrostatic_rms(x, p, surface: float, dx: float, depth: float, rho: float = 1000.0, g: float = 9.81) -> float:
+    """Still tank, the whole fluid: rms of p - rho g (surface - y) over the particles below the top row
+    (y < surface - dx), divided by rho g depth (surface: the water's surface the case asked for;
+    depth: the water's nominal depth)."""
     x, p = np.asarray(x, dtype=float), np.asarray(p, dtype=float)
-    sel = x[:, 1] < y_top - 0.5 * dx
+    sel = x[:, 1] < surface - dx
     if not sel.any():
         return math.nan
-    dev = p[sel] - rho * g * (y_top - x[sel, 1])
+    dev = p[sel] - rho * g * (surface - x[sel, 1])
     return float(np.sqrt(np.mean(dev * dev)) / (rho * g * depth))
 
 

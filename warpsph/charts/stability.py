@@ -149,10 +149,10 @@ def measure(spec: Spec, rec: dict) -> dict:
     }
     out["speed"] = out["max_speed"] / math.sqrt(2 * g * H) if g > 0 else math.nan
     if spec.case_name == "still_tank":
-        y_top = float(first["x"][:, 1].max())
-        out["still_line_error"] = metrics.hydrostatic_line_error(last["x"], last["p"], y_top, L / 2, dx,
+        surface = case.depth  # the depth asked for (not the top particle row)
+        out["still_line_error"] = metrics.hydrostatic_line_error(last["x"], last["p"], surface, L / 2, dx,
                                                                  case.density, g)
-        out["still_rms_error"] = metrics.hydrostatic_rms(last["x"], last["p"], y_top, dx, case.depth,
+        out["still_rms_error"] = metrics.hydrostatic_rms(last["x"], last["p"], surface, dx, case.depth,
                                                          case.density, g)
         out["still_speed"] = out["max_speed"] / math.sqrt(g * case.depth)
     return out

@@ -1,6 +1,8 @@
 """Pressure Poisson equation (paper Eq. 9), matrix-free on the neighbour lists.
 
-Unknowns: the pressures of the inner fluid particles. Free-surface particles are Dirichlet (p = 0).
+Unknowns: the pressures of the inner fluid particles. Free-surface particles are Dirichlet, with the
+pressure half a spacing under the water's surface (``free_surface.surface_pressure``; p = 0 on the
+surface itself).
 Wall and dummy particles carry known pressures: the Neumann condition, set from the fluid by
 ``boundary.extrapolate_wall_pressure`` (walls) and Eq. 18 (dummies); the solver alternates a solve and
 that update a few times a step (``[solver] wall_iterations``), so the walls follow the fluid within
@@ -92,11 +94,10 @@ def assemble_ppe(
             a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
             c_i += a_ij * x_ij
             d += a_ij
-            if kind[j] != FLUID:
-                w = -a_ij  # wall or dummy: known, stored negative (add_known_pressures)
-            elif row_type[j] == ROW_UNKNOWN:
+            if kind[j] == FLUID and row_type[j] == ROW_UNKNOWN:
                 w = a_ij
-            # a free-surface neighbour has p = 0: it adds to the diagonal only
+            else:  # wall, dummy or free-surface particle: known, stored negative (add_known_pressures)
+                w = -a_ij
         weight[weight_slot(i, k, params)] = w
     diag[i] = d
     div_v[i] = div
@@ -117,7 +118,7 @@ def add_known_pressures(
     # outputs
     rhs: wp.array(dtype=float),
 ):
-    """rhs = rhs_base + sum_j a_ij p_j over the known (wall, dummy) neighbours, whose weights
+    """rhs = rhs_base + sum_j a_ij p_j over the known (wall, dummy, free-surface) neighbours, whose weights
     assemble_ppe stored negative: the only part of the system a wall iteration changes."""
     i = wp.tid()
     b = float(0.0)

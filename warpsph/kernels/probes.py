@@ -94,15 +94,23 @@ def sum_wall_forces(
     row_type: wp.array(dtype=wp.int32),
     wall_group: wp.array(dtype=wp.int32),
     wall_face: wp.array(dtype=wp.vec2),
+    wall_force: wp.array(dtype=wp.vec2),
     params: SPHParams,
     # outputs
     force: wp.array(dtype=wp.vec2),
 ):
-    """Pressure force of the fluid on each wall group [N/m, per unit depth]: force[g] += -p_w a_w over
+    """Pressure force of the fluid on each wall group [N/m, per unit depth]: force[g] += -p_f a_w over
     the submerged wall particles w of group g (a_w: wall_face, the wetted area vector [m] pointing into
     the fluid, so the force points out of it). Walls above the surface (air, p = 0) are left out.
+
+    p_f is the pressure on the face, half a spacing from the particle towards the fluid, by the
+    Neumann condition: p_f = p_w + rho (dx / 2) f.n per face (f = g - a_wall, wall_force[0]). The
+    faces are axis-aligned, so summed over a particle's faces this is rho (dx / 2) (f_x |a_x|, f_y |a_y|).
     Launch over n_wall; force (n_groups,) zeroed before."""
     k = wp.tid()
     i = params.n_fluid + k
     if row_type[i] == ROW_UNKNOWN:
-        wp.atomic_add(force, wall_group[k], -p[i] * wall_face[k])
+        a = wall_face[k]
+        f = wall_force[0]
+        to_face = 0.5 * params.rho * params.dx * wp.vec2(f[0] * wp.abs(a[0]), f[1] * wp.abs(a[1]))
+        wp.atomic_add(force, wall_group[k], -(p[i] * a + to_face))

@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 import warp as wp
 
-from ..kernels import boundary, correction, diagnostics, geometry, neighbors, ppe, predictor, schedule, shifting
+from ..kernels import boundary, correction, diagnostics, free_surface, geometry, neighbors, ppe, predictor, schedule, shifting
 from ..config import resolve_preconditioner
 from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
@@ -93,6 +93,7 @@ class ISPHSolver:
         )
         self.sps = cs.turbulence == "sps"
         self.shift = cs.shifting > 0.0
+        self.surface_depth = cs.surface_pressure == "depth"
         self.collide = cs.collision_distance > 0.0
         self.v_collided = wp.zeros(nf if self.collide else 0, dtype=wp.vec2, device=d)
         self._views = None
@@ -188,6 +189,7 @@ class ISPHSolver:
         m = self.model
         p_fluid = self._fluid_pressure(s)
         self._launch(boundary.zero_known_rows, m.n_fluid, [self.row_type], [p_fluid])
+        self.update_surface_pressure(s)
         last = self.wall_iterations - 1
         for it in range(self.wall_iterations):
             if it == 0:
@@ -198,7 +200,22 @@ class ISPHSolver:
             self.pressure.start(p_fluid, self.wall_iteration_tolerance if it < last else None)
             self._launch(boundary.clamp_negative_pressure, m.n_fluid, [], [p_fluid])
             self.pressure.record(self.step_counter, self.ppe_log)
+            self.update_surface_pressure(s)  # the solve leaves its known rows at 0
             self.update_boundary_pressure(s)
+
+    def update_surface_pressure(self, s: State):
+        """Free-surface particles: the effective gravity's hydrostatic p at half a spacing under the
+        surface (free_surface.surface_pressure); with ``surface_pressure = "zero"`` they stay at p = 0.
+        A solve writes 0 on its known rows: set before the first assembly and again after each solve."""
+        if not self.surface_depth:
+            return
+        m = self.model
+        self._launch(
+            free_surface.surface_pressure,
+            m.n_fluid,
+            [self.row_type, self.wall_force, m.params],
+            [s.p],
+        )
 
     def assemble_pressure(self, s: State):
         """The PPE for the fluid with the walls' current pressure (system: weights, diag, rhs)."""
@@ -356,6 +373,7 @@ class ISPHSolver:
         """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
         self.find_neighbors(s)
         self.compute_geometry(s)
+        self.update_surface_pressure(s)
         self.update_boundary_pressure(s)
 
     def _fluid_pressure(self, s: State):
