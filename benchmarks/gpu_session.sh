@@ -12,6 +12,9 @@
 #   (about 9 minutes: the step benchmarks) and, on the warm machine, the same with `... gpu_session.sh more`
 #   (the 5 mm sloshing run against real time, the viewer's cost at 108,000 fluid particles, the
 #   dam break). The records (at most 8 files a call) come back under $OUT.
+# `last` (about 5 minutes): the 1M step and the 5 mm run alone.
+# `first` (about 7 minutes): the headline figures alone (HEAD at 10k, 100k, 1M and 4M, the 5 mm run
+# against real time, the dam break), for a lease with little device time left.
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
 set -u
 mode=${1:-run}
@@ -47,6 +50,20 @@ if [ "$mode" = run ]; then
   b step_sloshing_jacobi_pc .devnew 60 --sizes $S2 $S5 --no-baseline --set solver.preconditioner=jacobi \
     --label "after but CG with the diagonal preconditioner (attribution)"
   b step_sloshing_4M .devnew 60 --sizes $S4 --steps 5 --warmup 2 --stage-steps 1 --no-baseline --label "after, 4M"
+  b step_dam_break .devnew 45 --case dam_break --sizes $S6 --no-baseline --label "after"
+elif [ "$mode" = last ]; then
+  # the two headline figures in about 5 minutes: HEAD at 10k, 100k, 1M; the 5 mm run against real time
+  b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
+  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
+     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
+  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
+elif [ "$mode" = first ]; then
+  # the headline figures in one call of about 7 minutes, for a lease with little device time left
+  b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
+  b step_sloshing_4M .devnew 60 --sizes $S4 --steps 5 --warmup 2 --stage-steps 1 --no-baseline --label "after, 4M"
+  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
+     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
+  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
   b step_dam_break .devnew 45 --case dam_break --sizes $S6 --no-baseline --label "after"
 elif [ "$mode" = more ]; then
   # the paper's tank at 5 mm (17,280 fluid particles) against real time: an ordinary run

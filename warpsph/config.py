@@ -99,7 +99,7 @@ class Solver(_Table):
     turbulence: Literal["laminar", "sps"] = "laminar"     # SPS = Smagorinsky sub-particle scale
     smagorinsky_constant: Pos = 0.2                       # [-] Cs of the SPS model
     shifting: Annotated[float, Meta(ge=0, le=1.0)] = 0.03  # [-] shifting coefficient: A (fickian) or eps (paper: 0..0.1)
-    shifting_model: Literal["paper", "fickian"] = "fickian"  # dr = -A h^2 sum V grad W_ij (Lind 2012), or the paper's eps sum V r_ij W_ij
+    shifting_model: Literal["paper", "fickian", "velocity"] = "fickian"  # dr = -A h^2 sum V grad W_ij a step (Lind 2012), -A h |u| dt sum V grad W_ij (Skillen 2013: the same per distance travelled, whatever dt), or the paper's eps sum V r_ij W_ij
     kernel_correction: bool = True                        # renormalise kernel gradients
     free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
     surface_pressure: Literal["depth", "zero"] = "depth"  # surface particles: p at dx/2 under the surface (p = 0 on the water's surface), or p = 0 on their centres
@@ -107,6 +107,7 @@ class Solver(_Table):
     wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] PPE solves a step, each followed by the walls' Neumann update
     wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1)] = 0.0  # [-] tolerance of the solves before the last (0: tolerance)
     divergence_relaxation: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] share of the last step's divergence removed a step (1: the paper)
+    density_relaxation_time: Annotated[float, Meta(ge=0)] = 0.0  # [s] time scale of the density-invariant source term (0: off)
     collision_distance: Annotated[float, Meta(ge=0, lt=1)] = 0.5  # [-] fluid pairs nearer than this (fraction of dx) and closing lose their closing speed (0: off)
     collision_restitution: Annotated[float, Meta(ge=0, le=1)] = 0.2  # [-] share of the closing speed a colliding pair keeps, reversed
 

@@ -86,12 +86,14 @@ class Model:
         prm.cs_dx_sq = (s.smagorinsky_constant * self.dx) ** 2
         prm.w0 = 7.0 / (math.pi * self.h * self.h)
         prm.fs_threshold = s.free_surface_threshold
-        prm.shift_fickian = 1 if s.shifting_model == "fickian" else 0
-        prm.shift_eps = s.shifting * (self.h * self.h if prm.shift_fickian else 1.0)
+        prm.shift_fickian = {"paper": 0, "fickian": 1, "velocity": 2}[s.shifting_model]
+        prm.shift_eps = s.shifting * {0: 1.0, 1: self.h * self.h, 2: self.h}[prm.shift_fickian]
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
+        prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0
+        prm.kernel_sum_rest = lattice_kernel_sum(case.particles.support_ratio)
         prm.collision_distance = s.collision_distance * self.dx
         prm.collision_restitution = s.collision_restitution
         prm.n_fluid = self.n_fluid
@@ -128,6 +130,15 @@ class Model:
         return State(self._initial.x, self._initial.p, self.device)
 
 
+
+
+def lattice_kernel_sum(support_ratio: float) -> float:
+    """sum_j V_j W_ij [-] over a full square lattice (spacing 1, support radius support_ratio), i included."""
+    r = int(math.ceil(support_ratio))
+    k = np.arange(-r, r + 1, dtype=float)
+    q = np.hypot(k[:, None], k[None, :]) / support_ratio
+    w = np.where(q < 1.0, (1.0 - q) ** 4 * (4.0 * q + 1.0), 0.0) * 7.0 / (math.pi * support_ratio**2)
+    return float(w.sum())
 
 
 def _snapped(rect, dx: float) -> tuple[float, float, float, float]:

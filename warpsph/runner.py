@@ -26,6 +26,7 @@ from .io.checkpoint import load_checkpoint, save_checkpoint
 from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
 from .model import Model
 from .motion import TankMotion
+from .volume import VolumeMonitor
 from .probes import ProbeSet
 from .solver import ISPHSolver
 
@@ -61,6 +62,9 @@ class Simulation:
         if self.motion.moving:
             self._set_tank(0.0)
         self.solver.prepare(self.state)
+        self.volume = VolumeMonitor(self.model, self.solver)
+        self.volume_last = self.measure_volume()  # the reference: t = 0
+        self.volume_worst = {"area_drift": 0.0, "level_drift": 0.0}
         m = self.model
         self.max_speed_guard = effective_max_speed(case)
         self.g_mag = math.hypot(*m.gravity)
@@ -217,6 +221,19 @@ class Simulation:
         offset = (self.tank_offset(), 0.0)
         return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
 
+    def measure_volume(self) -> dict:
+        """The fluid's area and mean-level drift now ([-], volume.VolumeMonitor; a host read), and the
+        largest |drift| so far in ``volume_worst``."""
+        self.solver.build_grid(self.state)
+        v = self.volume.measure(self.state, self.tank_offset())
+        worst = getattr(self, "volume_worst", None)
+        if worst is not None:
+            for k in worst:
+                if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
+                    worst[k] = v[k]
+        self.volume_last = v
+        return v
+
     def particles(self) -> dict:
         """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
         d = self.state.numpy()
@@ -234,7 +251,9 @@ class Simulation:
         scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
                    "unconverged_run": self.unconverged_run,
                    "wall_contacts": int(self.solver.wall_contacts.numpy()[0]),
-                   "wall_contacts_inner": int(self.solver.wall_contacts.numpy()[1])}
+                   "wall_contacts_inner": int(self.solver.wall_contacts.numpy()[1]),
+                   **{f"volume_{k}": v for k, v in self.volume.reference().items()},
+                   **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
         return arrays, scalars
 
     def restore_state(self, arrays: dict, scalars: dict) -> None:
@@ -251,6 +270,9 @@ class Simulation:
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
         self.solver.wall_contacts.assign(
             np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0)], dtype=np.int32))
+        if "volume_s0" in scalars:  # measured from the run's own start
+            self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"]})
+            self.volume_worst = {k: float(scalars.get(f"volume_worst_{k}", 0.0)) for k in self.volume_worst}
 
     def device_bytes(self) -> int:
         """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
@@ -338,6 +360,7 @@ class Run:
         self._log(
             f"t = {s.t:8.4f} / {end:g} s  step {s.step:7d}  {rate:7.1f} steps/s  dt = {sim.dt:.2e} s  "
             f"PPE it {np.mean(it) if it else 0:5.1f}  max|v| {sim.max_speed:.3f} m/s  "
+            f"area {100 * sim.volume_last['area_drift']:+.2f} %  level {100 * sim.volume_last['level_drift']:+.2f} %  "
             f"ETA {time.strftime('%H:%M:%S', time.gmtime(max(eta, 0)))}"
         )
 
@@ -391,6 +414,7 @@ class Run:
                 sim.advance(t_out, on_chunk=self._on_chunk, on_step=self._on_step if self.hook else None)
                 values = sim.probe_values()
                 writer.write(sim.state.t, list(values.values()))
+                sim.measure_volume()
                 if self.hook is not None:
                     self.hook.on_output(sim, values)
                 if series is not None and sim.state.t >= ps["next_snap"] - 1e-9:
@@ -442,6 +466,10 @@ class Run:
             **sim.ppe_stats(),
             "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
             "wall_contacts_inner": int(sim.solver.wall_contacts.numpy()[1]),
+            # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
+            "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
+                       "level_drift": sim.volume_last["level_drift"],
+                       "level_drift_max": sim.volume_worst["level_drift"]},
             "device_bytes_per_particle": sim.device_bytes() / m.n,
             "pressure_solver": self.case.solver.pressure,
             "tolerance": self.case.solver.tolerance,

@@ -33,11 +33,13 @@ class SPHParams:
     w0: float  # Wendland C2 normalisation 7 / (pi h^2) [1/m^2]
     fs_threshold: float  # free surface where div r < fs_threshold [-]
     shift_eps: float  # shifting coefficient eps (paper) [-] or A h^2 (fickian) [m^2]
-    shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 0: the paper's Eq. 13-14
+    shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 2: -A h |u_i| dt sum_j V_j grad_w_ij (Skillen et al. 2013), 0: the paper's Eq. 13-14
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
+    density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
+    kernel_sum_rest: float  # sum_j V_j W_ij of a full lattice support [-] (the density term's reference)
     collision_distance: float  # fluid pairs nearer than this and closing collide [m] (0: off)
     collision_restitution: float  # coefficient of restitution of such a collision [-]
     n_fluid: int  # number of fluid particles

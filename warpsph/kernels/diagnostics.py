@@ -3,7 +3,7 @@ tank, collapsed pairs."""
 
 import warp as wp
 
-from .common import FLUID, SPHParams, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -62,3 +62,33 @@ def count_collapsed_pairs(
             wp.atomic_add(stats, 4, 1.0)
             return
 
+
+
+@wp.kernel
+def sum_inner_kernel_sums(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    sums: wp.array(dtype=float),
+):
+    """sums[0] += s_i = sum_j V_j W_ij (j not air, i itself included), sums[1] += 1, over the inner
+    fluid rows (row_type ROW_UNKNOWN: a full support of fluid and submerged walls). Launch over the
+    fluid; sums (2,) zeroed before; grid: a hash grid of the current positions (cell width h). s_i is
+    the particles' number density times V: its mean falls as the fluid spreads over more area."""
+    i = wp.tid()
+    if row_type[i] != ROW_UNKNOWN:
+        return
+    x_i = x[i]
+    s = float(0.0)
+    for j in wp.hash_grid_query(grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
+        if is_air(j, kind, row_type, dummy_wall, params):
+            continue
+        r_ij = wp.length(x_i - x[j])
+        if r_ij < params.h:
+            s += params.vol * kernel_w(r_ij, params.h, params.w0)
+    wp.atomic_add(sums, 0, s)
+    wp.atomic_add(sums, 1, 1.0)

@@ -28,7 +28,7 @@ Storage: ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slo
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor, weight_slot
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor, weight_slot
 
 wp.set_module_options({"enable_backward": False})
 
@@ -78,12 +78,18 @@ def assemble_ppe(
     div_old = float(0.0)
     vo_i = v_old[i]
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
+    s_i = params.vol * kernel_w(0.0, params.h, params.w0)  # kernel sum (the density term)
+    full = int(1)  # no free-surface particle or air in the support
     for k in range(n):
         j = neighbor(nbr, i, k, params)
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
-        if r_ij < params.h and r_ij > 0.0 and not is_air(j, kind, row_type, dummy_wall, params):
+        air = is_air(j, kind, row_type, dummy_wall, params)
+        if r_ij < params.h and (air or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN)):
+            full = 0
+        if r_ij < params.h and r_ij > 0.0 and not air:
+            s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
@@ -104,7 +110,13 @@ def assemble_ppe(
     # the divergence V^n still has (the projection is approximate) is removed at the rate
     # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt
     gamma = params.divergence_relaxation
-    rhs_base[i] = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0])
+    rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0])
+    # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
+    # particles have spread (s_i below a full lattice's) the source draws them in, over the time
+    # 1 / density_rate; rows whose support the surface cuts are left out (their s_i is low anyway)
+    if params.density_rate > 0.0 and full != 0:
+        rhs -= params.rho * params.density_rate * (1.0 - s_i / params.kernel_sum_rest) / dt[0]
+    rhs_base[i] = rhs
 
 
 @wp.kernel

@@ -27,6 +27,7 @@ def compute_shift(
     row_type: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
+    dt: wp.array(dtype=float),
     params: SPHParams,
     # outputs
     dr: wp.array(dtype=wp.vec2),
@@ -57,8 +58,10 @@ def compute_shift(
             s += (params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
             grad_sum += params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
     d = params.shift_eps * s
-    if params.shift_fickian != 0:
+    if params.shift_fickian == 1:
         d = -params.shift_eps * grad_sum
+    elif params.shift_fickian == 2:  # Skillen et al. 2013: A h |u_i| dt, the same shift per distance travelled
+        d = -(params.shift_eps * wp.length(v[i]) * dt[0]) * grad_sum
     free_surface = row_type[i] != ROW_UNKNOWN
     g = wp.length(grad_sum)
     if (free_surface or near_surface != 0) and g > 1.0e-6 / params.dx:

@@ -159,7 +159,8 @@ class ISPHSolver:
         self._launch(
             shifting.compute_shift,
             m.n_fluid,
-            [s.x, s.v, s.p, m.kind, m.dummy_wall, self.corr, self.row_type, self.nbr, self.nbr_count, m.params],
+            [s.x, s.v, s.p, m.kind, m.dummy_wall, self.corr, self.row_type, self.nbr, self.nbr_count, self.dt,
+             m.params],
             [self.dr, self.dv, self.dp],
         )
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])

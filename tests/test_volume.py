@@ -1,0 +1,39 @@
+"""Volume kept: the fluid's area (inner kernel sums) and mean level against t = 0, reported in the
+progress line and summary.json (warpsph/volume.py)."""
+
+import json
+
+import numpy as np
+
+from conftest import make_case
+
+
+def test_still_tank_keeps_its_volume_and_the_measure_sees_a_squeeze(wp):
+    """Still water for 1 s: both drifts under 0.1 % (measured: 1e-7 and 0). Then the fluid squeezed
+    by 2 % in height: the measures read it (-1.8 %, -1.9 %), so they can fail."""
+    from warpsph.runner import Simulation
+
+    sim = Simulation(make_case(time={"end": 1.0, "output_interval": 0.5}), "cpu")
+    assert sim.volume_last["area_drift"] == 0.0 and sim.volume_last["level_drift"] == 0.0
+    sim.advance(1.0)
+    v = sim.measure_volume()
+    assert abs(v["area_drift"]) < 1e-3 and abs(v["level_drift"]) < 1e-3
+    assert abs(v["mean_level"] - 0.3) < 0.01 * 0.3  # the depth asked for (gauges read the kernel-sum half level)
+    x = sim.state.x.numpy().copy()
+    nf = sim.model.n_fluid
+    x[:nf, 1] *= 0.98
+    sim.state.x.assign(x)
+    v = sim.measure_volume()
+    assert -0.025 < v["area_drift"] < -0.015 and -0.025 < v["level_drift"] < -0.015
+    assert sim.volume_worst["area_drift"] == v["area_drift"]
+
+
+def test_volume_in_summary_and_progress(wp, tmp_path, capsys):
+    from warpsph.runner import Run
+
+    case = make_case(time={"end": 0.05, "output_interval": 0.025})
+    assert Run(case, str(tmp_path), device="cpu").execute() == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    vol = summary["volume"]
+    assert set(vol) == {"area_drift", "area_drift_max", "level_drift", "level_drift_max"}
+    assert all(np.isfinite(list(vol.values()))) and abs(vol["area_drift_max"]) < 1e-3
