@@ -21,7 +21,7 @@ ROOT = os.path.dirname(HERE)
 
 
 def ko_data():
-    path = os.path.join(os.path.dirname(ROOT), "shared", "data", "koshizuka-oka-1996-front.csv")
+    path = os.path.join(ROOT, "data", "koshizuka-oka-1996-front.csv")
     return np.loadtxt(path, delimiter=",", skiprows=2)
 
 

@@ -18,7 +18,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHARED, cuda_available
+from conftest import DATA, ROOT, cuda_available
 from warpsph.charts import metrics as M
 from warpsph.charts import pool, stability
 
@@ -62,9 +62,7 @@ def test_ko_error_reads_the_front_as_the_benchmark_does():
 
 
 def test_ko_copy_matches_the_shared_data():
-    path = os.path.join(SHARED, "data", "koshizuka-oka-1996-front.csv")
-    if not os.path.exists(path):
-        pytest.skip("no ../shared/data here")
+    path = os.path.join(DATA, "koshizuka-oka-1996-front.csv")
     np.testing.assert_allclose(np.loadtxt(path, delimiter=",", skiprows=2), M.KO_FRONT)
 
 

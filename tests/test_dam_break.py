@@ -1,9 +1,15 @@
-"""Koshizuka & Oka (1996) dam break: the front Z/a against T = t sqrt(2 g / a), within 5 % over
-T in [0.8, 3.0] (issue 2's criterion), at test size a / 20.
+"""Koshizuka & Oka (1996) dam break: the front must converge as the time step falls.
 
-Known failure (xfail, strict so that a fix shows up): with the case's cfl = 1 the run completes, but
-the front runs ahead of K&O's data (measured at a/20, SPS: +5 % at T = 0.77, +10 % at 1.15, +8 % at
-1.94, +16 % at 2.72; at a/40 +6 to +17 %), like an inviscid front. See docs/dam_break.md.
+The criterion (the projection issue, decided against a peer): not "within 5 % of K&O" (an independent
+incompressible solver, SPlisHSPlasH DFSPH at 0.1 % density error, runs +4.9 to +19.9 % ahead of K&O
+over T in [0.8, 2.7] on the same idealised problem: data/splishsplash-dfsph-dam-front.csv), but a
+front that converges: cfl 0.1 against 0.4 within 3 % over K&O's points with T in [0.8, 2.7]
+(and a/40 against a/80 within 2 %, measured in docs/time_step.md, too long for the suite).
+
+Known failure (strict xfail, so that a fix shows up): it does not converge in dt (measured at a/40,
+CPU, 2026-12-15: the front at T = 2.3 is 2.96 a at cfl 0.4, 3.11 a at 0.2, 3.52 a at 0.1;
+docs/time_step.md). Test size a/20: cfl 0.1 runs +1.8, +3.8, +6.7 and +2.9 % ahead of cfl 0.4 at
+K&O's points T = 0.77 .. 2.72 (measured 2026-12-15, CPU).
 """
 
 import os
@@ -11,32 +17,39 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHARED
+from conftest import DATA, ROOT
 
 A = 0.146
 G = 9.81
 
 
 def _ko():
-    return np.loadtxt(os.path.join(SHARED, "data", "koshizuka-oka-1996-front.csv"), delimiter=",", skiprows=2)
+    return np.loadtxt(os.path.join(DATA, "koshizuka-oka-1996-front.csv"), delimiter=",", skiprows=2)
 
 
-@pytest.mark.xfail(strict=True, reason="front 5-17 % ahead of Koshizuka & Oka (docs/dam_break.md)")
-def test_front_matches_koshizuka_oka(wp):
+def _front(cfl: float, t_end: float):
     from warpsph.config import load_case
     from warpsph.runner import Simulation
 
     case = load_case(os.path.join(ROOT, "cases", "dam_break.toml"),
-                     ["particles.spacing=0.0073", "output.snapshots=false"])
+                     ["particles.spacing=0.0073", "output.snapshots=false", f"time.cfl={cfl}"])
     sim = Simulation(case, "cpu")
-    ts = np.arange(0.0, 3.05 / np.sqrt(2 * G / A), 0.005)
+    ts = np.arange(0.0, t_end + 1e-9, 0.005)
     fronts = []
     for t in ts:
         sim.advance(float(t))
         fronts.append(sim.probe_values()["front"])
-    T = ts * np.sqrt(2 * G / A)
-    Z = np.array(fronts) / A
+    return ts * np.sqrt(2 * G / A), np.array(fronts) / A
+
+
+@pytest.mark.xfail(strict=True, reason="the front moves ahead as dt falls (a/40: T = 2.3 at 2.96 a, cfl 0.4; "
+                   "3.52 a, cfl 0.1): docs/time_step.md")
+def test_front_converges_as_the_time_step_falls(wp):
     ref = _ko()
-    sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 3.0)
-    err = np.interp(ref[sel, 0], T, Z) / ref[sel, 1] - 1.0
-    assert np.all(np.abs(err) <= 0.05), err
+    sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)
+    t_end = 2.75 / np.sqrt(2 * G / A)
+    T4, Z4 = _front(0.4, t_end)
+    T1, Z1 = _front(0.1, t_end)
+    z4 = np.interp(ref[sel, 0], T4, Z4)
+    z1 = np.interp(ref[sel, 0], T1, Z1)
+    assert np.all(np.abs(z1 / z4 - 1.0) <= 0.03), z1 / z4 - 1.0

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 # Koshizuka & Oka (1996), the dam-break front: T = t sqrt(2 g / a), Z / a. A copy of
-# ../shared/data/koshizuka-oka-1996-front.csv (tests/test_charts.py checks that they agree), kept
+# data/koshizuka-oka-1996-front.csv (tests/test_charts.py checks that they agree), kept
 # here so that the study runs on a machine where only the repository travels.
 KO_FRONT = np.array([
     [0.000, 1.000], [0.381, 1.111], [0.769, 1.252], [1.153, 1.505], [1.537, 1.892],
