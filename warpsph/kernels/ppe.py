@@ -86,10 +86,12 @@ def assemble_ppe(
         r_ij = wp.length(x_ij)
         w = float(0.0)
         air = is_air(j, kind, row_type, dummy_wall, params)
-        if r_ij < params.h and (air or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN)):
-            full = 0
+        if params.density_rate > 0.0 and r_ij < params.h:  # the density term's sum (nothing when off)
+            if air or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+                full = 0
+            elif r_ij > 0.0:
+                s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
         if r_ij < params.h and r_ij > 0.0 and not air:
-            s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
             div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
