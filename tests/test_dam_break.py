@@ -8,7 +8,8 @@ front that converges: cfl 0.1 against 0.4 within 3 % over K&O's points with T in
 
 Known failure (strict xfail, so that a fix shows up): it does not converge in dt (measured at a/40,
 CPU, 2026-12-15: the front at T = 2.3 is 2.96 a at cfl 0.4, 3.11 a at 0.2, 3.52 a at 0.1;
-docs/time_step.md). Test size a/20: cfl 0.1 runs +1.8, +3.8, +6.7 and +2.9 % ahead of cfl 0.4 at
+docs/time_step.md): at small dt the toe sheds particles upwards and the probe reads the lead one
+(12.7 spacings above the bottom at T = 2.3, cfl 0.1); the connected water's edge converges to 2 %. Test size a/20: cfl 0.1 runs +1.8, +3.8, +6.7 and +2.9 % ahead of cfl 0.4 at
 K&O's points T = 0.77 .. 2.72 (measured 2026-12-15, CPU).
 """
 
