@@ -165,11 +165,12 @@ def describe(d: dict) -> str:
     return "; ".join(parts)
 
 
-def run_case(d: dict, device: str = "cpu") -> dict:
+def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     """Run a case dict to its end, output time after output time. Returns status ("completed",
     "unstable": a guard tripped, "nan_probe": a probe read NaN), the diagnosis, the first NaN
     probe reading, the fluid particle count, steps, wall contacts (and per 1,000 particle-steps),
-    the time of the last output reached and the wall time [s] (build and kernel loading included)."""
+    the time of the last output reached and the wall time [s] (build and kernel loading included).
+    ``progress(sim, values)``, if given, is called at each output time (the command line prints a line)."""
     from warpsph.config import case_from_dict
     from warpsph.runner import Simulation, Unstable
 
@@ -190,6 +191,8 @@ def run_case(d: dict, device: str = "cpu") -> dict:
                 diagnosis = f"t = {sim.state.t:.6g} s, step {sim.state.step}: probe(s) {sorted(bad)} read NaN ({values})"
                 break
             t_reached = sim.state.t
+            if progress is not None:
+                progress(sim, values)
     except Unstable as err:
         status, diagnosis = "unstable", str(err)
     contacts = int(sim.solver.wall_contacts.numpy()[0])
@@ -220,4 +223,12 @@ if __name__ == "__main__":  # python3 tests/random_cases.py SEED INDEX [NMIN NMA
     per = float(a[4]) if len(a) >= 5 else DEFAULT_PERIODS
     cd = random_case(seed, index, parts, per)
     print(describe(cd), flush=True)
-    print(json.dumps({"seed": seed, "index": index, "case": cd, **run_case(cd)}, default=str))
+    t_start = time.perf_counter()
+
+    def show(sim, values):
+        print(f"progress t {sim.state.t:.4f} / {sim.case.time.end:g} s, step {sim.state.step}, "
+              f"{time.perf_counter() - t_start:.1f} s wall, {sim.model.n_fluid} fluid, "
+              f"PPE it {np.mean(sim.ppe_iterations[-100:]):.1f}, wall contacts "
+              f"{int(sim.solver.wall_contacts.numpy()[0])}, {values}", flush=True)
+
+    print(json.dumps({"seed": seed, "index": index, "case": cd, **run_case(cd, progress=show)}, default=str))
