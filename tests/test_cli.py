@@ -152,3 +152,20 @@ def test_known_unstable_setting_is_caught(tmp_path):
     for f in sorted((out / "snapshots").glob("*.vtu")):
         pts, data = read_vtu(f)
         assert np.isfinite(pts).all() and all(np.isfinite(a).all() for a in data.values())
+
+
+def test_run_reaches_an_end_between_output_times(wp, tmp_path):
+    """time.end not a whole number of output intervals (0.032 s at 0.01 s): the run ends at 0.032 s,
+    its last probe row there (it stopped at 0.03 s and said "completed" before)."""
+    import json
+
+    from conftest import make_case
+    from warpsph.io.outputs import read_probes
+    from warpsph.runner import Run
+
+    case = make_case(time={"end": 0.032, "output_interval": 0.01},
+                     probes=[{"name": "p", "kind": "pressure", "position": [0.8, 0.1]}])
+    assert Run(case, str(tmp_path), device="cpu", quiet=True).execute() == 0
+    t = read_probes(tmp_path / "probes.csv")["t"]
+    assert abs(t[-1] - 0.032) < 1e-9 and len(t) == 5
+    assert abs(json.loads((tmp_path / "summary.json").read_text())["sim_time"] - 0.032) < 1e-9

@@ -403,7 +403,7 @@ class Run:
         snap_dt = effective_snapshot_interval(c)
         status, code = "completed", 0
         self._t_start = time.perf_counter()
-        n_out = max(1, round(c.time.end / c.time.output_interval))
+        n_out = max(1, math.ceil(c.time.end / c.time.output_interval - 1e-9))  # the last output lands on time.end
         ps = self._progress_state
         k0 = ps["k"] + 1 if self.resume else 0
         next_ckpt = sim.state.t + self.checkpoint_interval
