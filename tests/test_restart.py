@@ -37,6 +37,13 @@ def test_sigkill_and_resume_matches_uninterrupted(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (cut / "probes.csv").read_text() == (ref / "probes.csv").read_text()
     assert "<DataSet" in (cut / "particles.pvd").read_text()
+    # the resumed run's figures count its own steps only (they counted every step from t = 0 before)
+    import json
+
+    s_ref, s_cut = (json.loads((d / "summary.json").read_text()) for d in (ref, cut))
+    assert s_cut["steps"] == s_ref["steps"] and 0 < s_cut["steps_this_run"] < s_ref["steps"]
+    assert 0 < s_cut["sim_time_this_run"] < 0.4 - 0.05 + 1e-9
+    assert s_cut["steps_per_second"] == s_cut["steps_this_run"] / s_cut["wall_time_s"]
 
 
 def test_ctrl_c_writes_checkpoint_and_exits(tmp_path):

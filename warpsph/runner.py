@@ -318,6 +318,7 @@ class Run:
         self._stop_requested = False
         self._last_progress = 0.0
         self._t_start = 0.0
+        self._start_step, self._start_t = 0, 0.0  # where this process's run began (a resume: the checkpoint)
         self.hook = hook
         if hook is not None:
             hook.attach(self)
@@ -354,8 +355,8 @@ class Run:
         self._last_progress = now
         s, end = sim.state, self.case.time.end
         elapsed = now - self._t_start
-        rate = s.step / max(elapsed, 1e-9)
-        eta = elapsed * (end - s.t) / max(s.t, 1e-12)
+        rate = (s.step - self._start_step) / max(elapsed, 1e-9)  # this run's steps only (a resume too)
+        eta = elapsed * (end - s.t) / max(s.t - self._start_t, 1e-12)
         it = sim.ppe_iterations[-CHUNK:]
         self._log(
             f"t = {s.t:8.4f} / {end:g} s  step {s.step:7d}  {rate:7.1f} steps/s  dt = {sim.dt:.2e} s  "
@@ -403,6 +404,7 @@ class Run:
         snap_dt = effective_snapshot_interval(c)
         status, code = "completed", 0
         self._t_start = time.perf_counter()
+        self._start_step, self._start_t = sim.state.step, sim.state.t
         n_out = max(1, math.ceil(c.time.end / c.time.output_interval - 1e-9))  # the last output lands on time.end
         ps = self._progress_state
         k0 = ps["k"] + 1 if self.resume else 0
@@ -461,8 +463,11 @@ class Run:
             "steps": sim.state.step,
             "sim_time": sim.state.t,
             "wall_time_s": wall,
-            "steps_per_second": sim.state.step / max(wall, 1e-9),
-            "wall_s_per_sim_s": wall / max(sim.state.t, 1e-12),
+            # this process's steps and wall time (a resumed run: since the checkpoint); steps: all of them
+            "steps_this_run": sim.state.step - self._start_step,
+            "sim_time_this_run": sim.state.t - self._start_t,
+            "steps_per_second": (sim.state.step - self._start_step) / max(wall, 1e-9),
+            "wall_s_per_sim_s": wall / max(sim.state.t - self._start_t, 1e-12),
             **sim.ppe_stats(),
             "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
             "wall_contacts_inner": int(sim.solver.wall_contacts.numpy()[1]),
