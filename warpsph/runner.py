@@ -221,10 +221,12 @@ class Simulation:
         offset = (self.tank_offset(), 0.0)
         return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
 
-    def measure_volume(self) -> dict:
+    def measure_volume(self, grid_ready: bool = False) -> dict:
         """The fluid's area and mean-level drift now ([-], volume.VolumeMonitor; a host read), and the
-        largest |drift| so far in ``volume_worst``."""
-        self.solver.build_grid(self.state)
+        largest |drift| so far in ``volume_worst``. grid_ready: the hash grid already holds the current
+        positions (right after probe_values), so it is not built again."""
+        if not grid_ready:
+            self.solver.build_grid(self.state)
         v = self.volume.measure(self.state, self.tank_offset())
         worst = getattr(self, "volume_worst", None)
         if worst is not None:
@@ -416,7 +418,7 @@ class Run:
                 sim.advance(t_out, on_chunk=self._on_chunk, on_step=self._on_step if self.hook else None)
                 values = sim.probe_values()
                 writer.write(sim.state.t, list(values.values()))
-                sim.measure_volume()
+                sim.measure_volume(grid_ready=True)
                 if self.hook is not None:
                     self.hook.on_output(sim, values)
                 if series is not None and sim.state.t >= ps["next_snap"] - 1e-9:

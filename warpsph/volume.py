@@ -4,7 +4,7 @@
   kernel sums s_i = sum_j V_j W_ij (number density times V): A / A_0 - 1 = <s>_0 / <s> - 1. An
   incompressible fluid keeps it at 0; a projection that lets the particles spread or crowd does not.
 - ``level_drift`` [-]: the mean free-surface height over wave-gauge stations across the tank (every
-  two spacings, the probes' kernel-sum crossing of 1/2, dry stations left out), minus its value at
+  two spacings, at most 64 of them, the probes' kernel-sum crossing of 1/2, dry stations left out), minus its value at
   t = 0, over the initial mean depth. It also moves with the flow (a wave's mean over the stations is
   not exactly the still level; spray lifts it; a lid caps it): read it in still water, or averaged
   over periods of a steady slosh.
@@ -29,7 +29,7 @@ class VolumeMonitor:
         self.model, self.solver = model, solver
         d, m = model.device, model
         self.sums = wp.zeros(2, dtype=float, device=d)
-        n_st = max(1, int(m.tank_length / (2.0 * m.dx)))
+        n_st = min(64, max(1, int(m.tank_length / (2.0 * m.dx))))  # every 2 dx, at most 64: a mean level
         xs = (np.arange(n_st) + 0.5) * (m.tank_length / n_st)
         self.station_x = wp.array(xs.astype(np.float32), dtype=float, device=d)
         self.dy = m.dx / 4.0
