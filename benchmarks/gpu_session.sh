@@ -12,6 +12,7 @@
 #   (about 9 minutes: the step benchmarks) and, on the warm machine, the same with `... gpu_session.sh more`
 #   (the 5 mm sloshing run against real time, the viewer's cost at 108,000 fluid particles, the
 #   dam break). The records (at most 8 files a call) come back under $OUT.
+# `all` (about 9 minutes): the step at 10k..4M, the 5 mm run, the 10^4 probes for the CPU comparison, the viewer.
 # `last` (about 5 minutes): the 1M step and the 5 mm run alone.
 # `first` (about 7 minutes): the headline figures alone (HEAD at 10k, 100k, 1M and 4M, the 5 mm run
 # against real time, the dam break), for a lease with little device time left.
@@ -65,6 +66,20 @@ elif [ "$mode" = first ]; then
      --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
   echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
   b step_dam_break .devnew 45 --case dam_break --sizes $S6 --no-baseline --label "after"
+elif [ "$mode" = all ]; then
+  # everything of one lease's second call (about 9 minutes): the step at 10k..1M and 4M, the 5 mm run
+  # against real time, the probes at 10^4 for the CPU comparison here, the viewer's cost
+  b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
+  b step_sloshing_4M .devnew 60 --sizes $S4 --steps 5 --warmup 2 --stage-steps 1 --no-baseline --label "after, 4M"
+  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
+     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
+  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
+  (cd "$R/.devnew" && timeout 70 python3 -m benchmarks.device_compare cases/sloshing.toml --devices "$DEV" --end 2.0 \
+     --set particles.spacing=0.0066 --out "$O/sloshing_10k_cuda.json") > "$O/compare_log.txt" 2>&1
+  echo "rc=$?" >> "$O/compare_log.txt"
+  (cd "$R/.devnew" && PYTHONPATH=$PWD:$R/.devviewer/site:${PYTHONPATH:-} timeout 130 python3 -m benchmarks.viewer_cost \
+     --device "$DEV" --client websocket --steps 400 --repeat 2 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
+  echo "rc=$?" >> "$O/viewer_log.txt"
 elif [ "$mode" = more ]; then
   # the paper's tank at 5 mm (17,280 fluid particles) against real time: an ordinary run
   (cd "$R/.devnew" && timeout 100 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
