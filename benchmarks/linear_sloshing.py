@@ -63,7 +63,42 @@ def wall_elevation_amplitude(s: float, amplitude: float, length: float = L_TANK,
         math.tanh(k * depth) / (k * (w2 - s * s)) for k, w2 in _odd_modes(length, depth, g, terms))
 
 
+def viscous_decay_rate(nu: float, length: float = L_TANK, depth: float = DEPTH, g: float = G) -> float:
+    """Amplitude decay rate gamma [1/s] of the free mode-1 standing wave (a e^{-gamma t}) from viscosity:
+    the laminar (Stokes) boundary layers on the bottom and the two end walls (no slip) plus the bulk,
+    2 nu k^2. The layers dissipate rho/2 sqrt(nu w / 2) |U|^2 per unit area (U the potential flow's
+    slip velocity on the wall); over the wave's energy rho g a^2 L / 4:
+    gamma = sqrt(nu w/2) w^2 [L/2 + sinh(2kh)/(2k) - h] / (g L sinh^2(kh)) + 2 nu k^2.
+    For the 0.4 m x 0.2 m tank and water: 5.3e-3 1/s, 0.4 % a period."""
+    k = math.pi / length
+    w = natural_frequency(1, length, depth, g)
+    layers = math.sqrt(nu * w / 2.0) * w * w * (length / 2.0 + math.sinh(2 * k * depth) / (2 * k) - depth) / (
+        g * length * math.sinh(k * depth) ** 2)
+    return layers + 2.0 * nu * k * k
+
+
 # ----------------------------------------------------------------- signal analysis
+def fit_decay(t: np.ndarray, y: np.ndarray, w: float, span: float = 1.0) -> tuple[float, float]:
+    """(gamma [1/s], a0): the damped cosine c + e^{-gamma t} (a cos(w t) + b sin(w t)) at the given w
+    that fits y best, gamma within +- span (a grow is a negative gamma); a0 = hypot(a, b). A grid scan
+    zoomed in three times."""
+    def fit(gam):
+        e = np.exp(-gam * t)
+        m = np.stack([np.ones_like(t), e * np.cos(w * t), e * np.sin(w * t)], axis=1)
+        coef, *_ = np.linalg.lstsq(m, y, rcond=None)
+        return float(np.sum((m @ coef - y) ** 2)), coef
+
+    gs = np.linspace(-span, span, 201)
+    for _ in range(4):
+        res = np.array([fit(g)[0] for g in gs])
+        k = int(np.clip(np.argmin(res), 1, len(gs) - 2))
+        gs = np.linspace(gs[k - 1], gs[k + 1], 41)
+    k = int(np.argmin([fit(g)[0] for g in gs]))
+    coef = fit(gs[k])[1]
+    return float(gs[k]), float(math.hypot(coef[1], coef[2]))
+
+
+
 def fit_sinusoids(t: np.ndarray, y: np.ndarray, freqs, trend: bool = False) -> tuple[np.ndarray, float]:
     """Least squares y ~ c [+ d (t - mean t)] + sum_k (a_k sin(w_k t) + b_k cos(w_k t)); returns
     ([c, (d,) a_1, b_1, ...], rms residual)."""
@@ -164,8 +199,13 @@ def free_wave(spacing: float = 0.01, amplitude: float = 0.005, periods: float = 
         return r
     w = fit_frequency(t, eta, w1)
     c, res = fit_sinusoids(t, eta, [w])
-    r.update(period_fit=2 * math.pi / w, fitted_amplitude=float(math.hypot(c[1], c[2])), fit_rms=res,
-             period_zero_crossings=zero_crossing_period(t, eta, c[0]))
+    gamma, _ = fit_decay(t, eta, w)
+    period = 2 * math.pi / w
+    r.update(period_fit=period, fitted_amplitude=float(math.hypot(c[1], c[2])), fit_rms=res,
+             period_zero_crossings=zero_crossing_period(t, eta, c[0]),
+             # the amplitude's loss a period: measured (a damped cosine at w) and from viscosity alone
+             decay_per_period=1.0 - math.exp(-gamma * period),
+             decay_per_period_viscous=1.0 - math.exp(-viscous_decay_rate(sim.case.fluid_properties.viscosity) * period))
     return r
 
 

@@ -202,6 +202,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
         "status": status, "diagnosis": diagnosis, "nan_probe": nan_probe,
         "n_fluid": n_fluid, "steps": steps, "t_reached": t_reached, "t_end": case.time.end,
         "wall_contacts": contacts,
+        "wall_escapes": int(sim.solver.wall_contacts.numpy()[2]),
         "contacts_per_1000": 1000.0 * contacts / max(1, n_fluid * steps),
         "ppe_iterations_mean": float(np.mean(sim.ppe_iterations)) if sim.ppe_iterations else 0.0,
         "wall_s": time.perf_counter() - t0,

@@ -94,3 +94,64 @@ def test_free_surface_flags_on_block(wp):
     assert fs[exposed].all()
     inner = (x[:, 1] < x[:, 1].max() - 1.5 * dx) & (x[:, 0] < x[:, 0].max() - 1.5 * dx)
     assert not fs[inner].any()
+
+
+def test_wall_backstop_counts_steps_into_a_solid(wp):
+    """keep_inside_tank: a step that ends past a tank face or inside a baffle is counted (contacts[2])
+    before the particle is put back at dx/4; one that ends dx/8 in front of a face is put back too
+    but did not go through; one at dx/3 keeps its place and loses only its wall-ward velocity."""
+    from warpsph.kernels import correction
+    from warpsph.model import Model
+    from warpsph.builder import build_particles
+
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2}])
+    model = Model(case, build_particles(case), "cpu")
+    dx, L = model.dx, model.tank_length
+    bx0, _, bx1, by1 = model.baffle_rectangles[0]
+    trial = np.array([
+        [-0.3 * dx, 0.1],          # past the left face: through
+        [0.125 * dx, 0.1],         # in front of it, nearer than dx/4: put back, not through
+        [L + 0.2 * dx, 0.1],       # past the right face: through
+        [0.5 * (bx0 + bx1), 0.05],  # inside the baffle: through
+        [0.3, 0.1 + dx / 3],       # free: a third of a spacing above nothing
+        [dx / 3, 0.1],             # dx/3 from the left face: keeps its place
+    ], dtype=np.float32)
+    n = len(trial)
+    x_new = wp.array(trial, dtype=wp.vec2, device="cpu")
+    v = wp.array(np.tile([-1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device="cpu")
+    contacts = wp.zeros(3, dtype=wp.int32, device="cpu")
+    rects = wp.array(np.array(model.baffle_rectangles, dtype=np.float32), dtype=wp.vec4, device="cpu")
+    wp.launch(correction.keep_inside_tank, dim=n,
+              inputs=[wp.zeros(n, dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.vec2, device="cpu"),
+                      wp.zeros(1, dtype=wp.vec2, device="cpu"), L, model.tank_lid, rects, model.params],
+              outputs=[x_new, v, contacts], device="cpu")
+    c = contacts.numpy()
+    assert c[2] == 3, c  # through: left face, right face, baffle
+    assert c[0] == 4, c  # put back: those three and the one at dx/8
+    x = x_new.numpy()
+    assert x[0, 0] == pytest.approx(0.25 * dx) and x[1, 0] == pytest.approx(0.25 * dx)
+    assert x[3, 0] <= bx0 - 0.25 * dx + 1e-7 or x[3, 0] >= bx1 + 0.25 * dx - 1e-7
+    assert x[5, 0] == pytest.approx(dx / 3) and v.numpy()[5, 0] == 0.0  # stays, stops going into the wall
+
+
+def test_density_term_targets_each_particles_own_start(wp):
+    """With the density term on, its target is each inner particle's kernel sum in the layout it
+    starts from: a lattice's value on a lattice start; on a stretched start (a wave's crest), the
+    stretched columns' own lower sums, so the term does not flatten the wave it was given."""
+    from warpsph.runner import Simulation
+
+    tank = {"length": 0.4, "height": 0.3}
+    fluid = [{"min": [0.0, 0.0], "max": [0.4, 0.2]}]
+    flat = Simulation(make_case(particles={"spacing": 0.01}, tank=tank, fluid=fluid,
+                                solver={"density_relaxation_time": 0.2}), "cpu")
+    s0 = flat.model.params.kernel_sum_rest
+    ref = flat.solver.kernel_sum_ref.numpy()
+    assert np.allclose(ref, s0, rtol=1e-5)  # every one: inner ones measure it, the rest take it
+    wave = Simulation(make_case(particles={"spacing": 0.01}, tank=tank, fluid=fluid,
+                                initial_surface={"mode": 1, "amplitude": 0.01},
+                                solver={"density_relaxation_time": 0.2}), "cpu")
+    ref = wave.solver.kernel_sum_ref.numpy()
+    x = wave.model.rest_positions()[: wave.model.n_fluid]
+    crest = (x[:, 0] < 0.05) & (x[:, 1] > 0.05) & (x[:, 1] < 0.12)  # columns stretched by up to 5 %
+    trough = (x[:, 0] > 0.35) & (x[:, 1] > 0.05) & (x[:, 1] < 0.12)  # squeezed
+    assert ref[crest].mean() < s0 * 0.98 and ref[trough].mean() > s0 * 1.02

@@ -34,6 +34,23 @@ def test_series_meets_the_wall_elevation():
     assert 2 * math.pi / natural_frequency(1) == pytest.approx(0.74745, abs=1e-5)
 
 
+def test_viscous_decay_and_its_fit():
+    """The boundary-layer decay of mode 1 in this tank: 5.25e-3 1/s for water (the bulk's 2 nu k^2 is
+    1.2e-4 of it), growing as sqrt(nu); fit_decay reads a damped cosine's rate back, and a grow."""
+    from benchmarks.linear_sloshing import fit_decay, viscous_decay_rate
+
+    k = math.pi / L_TANK
+    assert viscous_decay_rate(1e-6) == pytest.approx(5.25e-3, rel=0.01)
+    layers = lambda nu: viscous_decay_rate(nu) - 2 * nu * k * k  # noqa: E731
+    assert layers(4e-6) == pytest.approx(2 * layers(1e-6), rel=1e-9)
+    w = natural_frequency(1)
+    t = np.arange(0.0, 2.2 * 2 * math.pi / w, 0.01)
+    for gamma in (0.05, -0.03):
+        y = 0.2 + 0.005 * np.exp(-gamma * t) * np.cos(w * t + 0.3)
+        g, a0 = fit_decay(t, y, w)
+        assert g == pytest.approx(gamma, abs=1e-4) and a0 == pytest.approx(0.005, rel=1e-3)
+
+
 # ----------------------------------------------------------------- the standing-wave start
 def _case(**surface):
     return make_case(particles={"spacing": 0.01}, tank={"length": L_TANK, "height": 0.3},
@@ -107,6 +124,22 @@ def test_free_standing_wave_period(wp):
     assert r["period_fit"] == pytest.approx(r["period_theory"], rel=0.02)
     # the gauge reads the wave it was given, a cos(k x_gauge), to a few %: it neither grew nor died
     assert r["fitted_amplitude"] == pytest.approx(0.005 * math.cos(math.pi * 0.03 / L_TANK), rel=0.1)
+    # no numerical damping: the amplitude loses at most 2 % a period more than viscosity takes (the
+    # boundary layers and the bulk: 0.4 % a period here). Measured: it grows, -5.0 % (2.2 periods)
+    assert r["decay_per_period"] < r["decay_per_period_viscous"] + 0.02, r["decay_per_period"]
+
+
+@pytest.mark.xfail(strict=True, reason="solver: the free wave gains energy (the fluid's centre of mass rises "
+                   "0.25 mm/s, the whole column stretching by 0.3 %/s) and blows up near the left wall after "
+                   "3.4 periods (t = 2.5 s: a particle one row under the surface crosses the div r threshold, "
+                   "its p drops from 131 to 49 Pa and its neighbours rush in); measured 2026-12-15: decay "
+                   "-5.0 % a period over 2.2 periods, -1.6 % over 3")
+def test_free_standing_wave_six_periods(wp):
+    """The same wave for 6 periods: it runs, and loses what viscosity takes, within 1.5 % a period."""
+    r = free_wave(0.01, 0.005, periods=6.0)
+    assert not r["stopped"], r["stopped"]
+    assert abs(r["decay_per_period"] - r["decay_per_period_viscous"]) < 0.015, r["decay_per_period"]
+    assert r["period_fit"] == pytest.approx(r["period_theory"], rel=0.02)
 
 
 @pytest.mark.xfail(strict=True, reason="solver: the lattice (staircase) start of a/h = 0.05 blows up within two "
@@ -124,12 +157,20 @@ def test_sway_wall_pressure_far_from_resonance(wp):
     """x = A sin(s t), A = 10 mm, T = 2.2 T_1 (s = 0.45 w_1), one period of C2 ramp; pressure probes on
     both walls at z = h/2. Amplitude of the fit c + d t + a sin + b cos (s) + the free mode 1 over the
     two periods after the ramp, within 10 % of the linear series (the issue's bound), in phase with
-    the forcing (left wall -sin, right wall +sin). Measured (CPU, dx = 10 mm): +1.6 % and -0.1 %."""
+    the forcing (left wall -sin, right wall +sin), and the wave's part (the total less the rigid
+    tank's rho A s^2 L / 2) within 15 %. Measured (CPU, dx = 10 mm): +1.6 % and -0.1 % on the
+    total, -4.9 % and +6.9 % on the wave's part."""
     r = sway(0.01)
     assert not r["stopped"]
     theory = r["theory_amplitude"]  # 32.5 Pa
+    # the rigid-body part rho A s^2 L / 2 is 29.2 Pa of the 32.5: the wave's own part, 3.27 Pa, is
+    # checked apart (a response with no wave at all would pass the 10 % on the total)
+    rigid = RHO * r["amplitude"] * r["s"] ** 2 * L_TANK / 2
+    wave_theory = theory - rigid
     for name in ("p_left", "p_right"):
         m = r[name]
         assert m["amplitude"] == pytest.approx(theory, rel=0.10), name
         assert m["sin_coefficient"] == pytest.approx(m["theory_sin_coefficient"], rel=0.10), name
         assert abs(m["cos_coefficient"]) < 0.10 * theory, name
+        # measured (CPU, 10 mm): 3.11 and 3.50 Pa, -4.9 % and +6.9 %
+        assert abs(m["sin_coefficient"]) - rigid == pytest.approx(wave_theory, rel=0.15), name

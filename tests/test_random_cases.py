@@ -54,6 +54,7 @@ def test_random_case_runs_to_its_end(wp, index):
           f"{r['wall_s']:.1f} s wall, wall contacts {r['wall_contacts']} = "
           f"{r['contacts_per_1000']:.3g} per 1,000 particle-steps")
     assert r["status"] == "completed", what
+    assert r["wall_escapes"] == 0, what + f"\n{r['wall_escapes']} steps ended inside a wall (the backstop put them back)"
     assert r["steps"] > 0 and abs(r["t_reached"] - r["t_end"]) < 1e-6 * max(1.0, r["t_end"]), what
 
 

@@ -254,6 +254,7 @@ class Simulation:
                    "unconverged_run": self.unconverged_run,
                    "wall_contacts": int(self.solver.wall_contacts.numpy()[0]),
                    "wall_contacts_inner": int(self.solver.wall_contacts.numpy()[1]),
+                   "wall_escapes": int(self.solver.wall_contacts.numpy()[2]),
                    **{f"volume_{k}": v for k, v in self.volume.reference().items()},
                    **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
         return arrays, scalars
@@ -271,7 +272,8 @@ class Simulation:
         self.unconverged_run = int(scalars["unconverged_run"])
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
         self.solver.wall_contacts.assign(
-            np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0)], dtype=np.int32))
+            np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0), scalars.get("wall_escapes", 0)],
+                     dtype=np.int32))
         if "volume_s0" in scalars:  # measured from the run's own start
             self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"]})
             self.volume_worst = {k: float(scalars.get(f"volume_worst_{k}", 0.0)) for k in self.volume_worst}
@@ -473,6 +475,8 @@ class Run:
             **sim.ppe_stats(),
             "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
             "wall_contacts_inner": int(sim.solver.wall_contacts.numpy()[1]),
+            # fluid particles whose step ended inside a solid before the backstop put them back
+            "wall_escapes": int(sim.solver.wall_contacts.numpy()[2]),
             # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
             "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
                        "level_drift": sim.volume_last["level_drift"],

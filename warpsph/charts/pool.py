@@ -160,6 +160,7 @@ def run_one(spec: Spec, work_dir: str, timeout: float | None, jobs: int, checkpo
         "ppe_iterations_mean": summary.get("ppe_iterations_mean"),
         "ppe_iterations_max": summary.get("ppe_iterations_max"),
         "wall_contacts": summary.get("wall_contacts"),
+        "wall_escapes": summary.get("wall_escapes"),
         "host": platform.node(), "host_cpus": os.cpu_count(), "warpsph_version": __version__,
         "commit": source_commit(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),

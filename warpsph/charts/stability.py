@@ -172,8 +172,11 @@ def outcome(rec: dict | None) -> tuple[str, str]:
     if not m:
         return "error", "no measures: " + rec.get("measure_error", "no snapshots")
     why = []
-    if m.get("outside_max", 0) > 0:
-        why.append(f"{m['outside_max']} through walls")
+    # through a wall: beyond a wall line in a snapshot, or (summary.json) a step that ended in a solid
+    # before the backstop put the particle back
+    through = max(m.get("outside_max", 0), rec.get("wall_escapes") or 0)
+    if through > 0:
+        why.append(f"{through} through walls")
     if m.get("speed") is not None and not m["speed"] <= LIMITS["speed"]:
         why.append(f"speed {m['max_speed']:.3g} m/s")
     for key, text in (("clustering", "clustering"), ("voids", "voids"), ("pressure_noise", "pressure noise"),

@@ -117,7 +117,7 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
            "- **failed**: a guard of the solver stopped the run (exit 3, diagnosis in its summary.json, outputs "
            "kept): which guard, and when. **error**: anything else (a crash, a timeout): a bug, not a result.",
            "- **degraded**: the run completed, but at its end (or, for walls and speed, at any snapshot) one of "
-           f"these is exceeded: a fluid particle beyond a wall line (any); max speed over {L['speed']:g} "
+           f"these is exceeded: a fluid particle beyond a wall line in a snapshot, or a step that ended inside a solid before the wall backstop put it back (any); max speed over {L['speed']:g} "
            "sqrt(2 g H), H the tank's height (faster than a fall from the lid, with room for jets); clustering "
            f"over {_pct(L['clustering'])} (share of fluid particles whose nearest fluid neighbour is nearer "
            f"than dx/2: two particles that close count one kernel's volume twice); voids over "
@@ -152,8 +152,8 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
         out.append(f"| {case} | " + " | ".join(row) + " |")
     out += ["", "## Every run", "",
             "| case | variant | outcome | t reached [s] | steps | max speed [m/s] | noise end (max) | clustering end "
-            "(max) | voids end (max) | through walls (max) | wall contacts | diagnosis |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "(max) | voids end (max) | beyond a wall end (max) | steps into a wall | wall contacts | diagnosis |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for case, cells in layout.items():
         for col, ref in cells.items():
             r = by_id.get(ref)
@@ -167,7 +167,7 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
                 f"{_f(m.get('max_speed'))} | {_pct(m.get('pressure_noise'))} ({_pct(m.get('pressure_noise_max'))}) | "
                 f"{_pct(m.get('clustering'))} ({_pct(m.get('clustering_max'))}) | {_pct(m.get('voids'))} "
                 f"({_pct(m.get('voids_max'))}) | {_f(m.get('outside'), '{}')} ({_f(m.get('outside_max'), '{}')}) | "
-                f"{_f(r.get('wall_contacts'), '{}')} | {diag} |")
+                f"{_f(r.get('wall_escapes'), '{}')} | {_f(r.get('wall_contacts'), '{}')} | {diag} |")
     out += ["", "## Repeat a run", ""]
     for case, cells in layout.items():
         for col, ref in cells.items():

@@ -129,6 +129,9 @@ def keep_inside_tank(
     dx/4 is put back at dx/4. contacts[0] counts the particles put back, contacts[1] those of them that
     are inner fluid (row_type ROW_UNKNOWN): a free-surface particle carries no divergence constraint
     and lands on a wall in a splash, an inner one means the projection let the fluid into the wall.
+    contacts[2] counts the particles whose new position, before the put-back, lies in a solid (past
+    a tank face or inside a baffle's faces): the fluid went through a wall and only the backstop
+    holds it (the guard ``max_outside_fraction`` reads this count, not the positions after it).
 
     The pressure solve keeps the inner fluid off the walls, but a free-surface particle carries no
     divergence constraint: a thin, fast film (the dam-break toe) falls onto the bottom with nothing
@@ -141,6 +144,9 @@ def keep_inside_tank(
     near = 0.5 * params.dx
     gap = 0.25 * params.dx
     hit = int(0)
+    escaped = int(0)
+    if q[0] < 0.0 or q[0] > tank_length or q[1] < 0.0 or q[1] > tank_lid:
+        escaped = 1
     if q[0] < near:
         u = wp.vec2(wp.max(u[0], 0.0), u[1])
         if q[0] < gap:
@@ -163,6 +169,8 @@ def keep_inside_tank(
             hit = 1
     for b in range(baffles.shape[0]):  # (x0, y0, x1, y1) in the tank frame: the same, from outside
         r = baffles[b]
+        if q[0] > r[0] and q[0] < r[2] and q[1] > r[1] and q[1] < r[3]:
+            escaped = 1
         if q[0] > r[0] - near and q[0] < r[2] + near and q[1] > r[1] - near and q[1] < r[3] + near:
             d_left = q[0] - (r[0] - near)
             d_right = (r[2] + near) - q[0]
@@ -191,6 +199,8 @@ def keep_inside_tank(
                     hit = 1
     x_new[i] = q + tank_offset[0]
     v[i] = u + w
+    if escaped != 0:
+        wp.atomic_add(contacts, 2, 1)
     if hit != 0:
         wp.atomic_add(contacts, 0, 1)
         if row_type[i] == ROW_UNKNOWN:

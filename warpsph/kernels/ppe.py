@@ -47,6 +47,7 @@ def assemble_ppe(
     nbr_count: wp.array(dtype=wp.int32),
     dt: wp.array(dtype=float),
     wall_force: wp.array(dtype=wp.vec2),
+    kernel_sum_ref: wp.array(dtype=float),
     params: SPHParams,
     # outputs
     weight: wp.array(dtype=float),
@@ -59,7 +60,8 @@ def assemble_ppe(
     a_ij > 0 of an unknown neighbour, -a_ij of a wall or dummy, 0 otherwise.
 
     v_old: V^n [m/s] (walls: their velocity), for the divergence relaxation; wall_force[0]: g - a
-    [m/s^2], the effective gravity of the linear-consistency term."""
+    [m/s^2], the effective gravity of the linear-consistency term; kernel_sum_ref: each fluid
+    particle's own kernel sum at t = 0 [-] (reference_kernel_sums), the density term's target."""
     i = wp.tid()
     n = nbr_count[i]
     if row_type[i] != ROW_UNKNOWN:
@@ -115,10 +117,49 @@ def assemble_ppe(
     rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0])
     # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
     # particles have spread (s_i below a full lattice's) the source draws them in, over the time
-    # 1 / density_rate; rows whose support the surface cuts are left out (their s_i is low anyway)
+    # 1 / density_rate; rows whose support the surface cuts are left out (their s_i is low anyway).
+    # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
-        rhs -= params.rho * params.density_rate * (1.0 - s_i / params.kernel_sum_rest) / dt[0]
+        rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
     rhs_base[i] = rhs
+
+
+@wp.kernel
+def reference_kernel_sums(
+    x: wp.array(dtype=wp.vec2),
+    kind: wp.array(dtype=wp.int32),
+    row_type: wp.array(dtype=wp.int32),
+    dummy_wall: wp.array(dtype=wp.int32),
+    nbr: wp.array(dtype=wp.int32),
+    nbr_count: wp.array(dtype=wp.int32),
+    params: SPHParams,
+    # outputs
+    kernel_sum_ref: wp.array(dtype=float),
+):
+    """The density term's target of each fluid particle [-]: its kernel sum s_i = sum_j V_j W_ij over
+    the particles that are not air, in the layout it starts from, where its support is full (no
+    free-surface particle or air in it), else a full lattice's (params.kernel_sum_rest). A lattice
+    start gives every inner particle the lattice's value; a start whose particles stand closer or
+    wider (a surface stretched over a wave, say) keeps that, so the term holds each particle's
+    volume rather than pressing the fluid back onto a lattice."""
+    i = wp.tid()
+    x_i = x[i]
+    s_i = params.vol * kernel_w(0.0, params.h, params.w0)
+    full = int(1)
+    for k in range(nbr_count[i]):
+        j = neighbor(nbr, i, k, params)
+        r_ij = wp.length(x_i - x[j])
+        if r_ij < params.h and r_ij > 0.0:
+            if is_air(j, kind, row_type, dummy_wall, params) or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+                full = 0
+            else:
+                s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
+    if row_type[i] != ROW_UNKNOWN:
+        full = 0
+    if full != 0:
+        kernel_sum_ref[i] = s_i
+    else:
+        kernel_sum_ref[i] = params.kernel_sum_rest
 
 
 @wp.kernel

@@ -85,7 +85,7 @@ class ISPHSolver:
         rects = np.array(model.baffle_rectangles, dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
         self.tank_frame = 0
-        self.wall_contacts = wp.zeros(2, dtype=wp.int32, device=d)  # [all, inner fluid] put back
+        self.wall_contacts = wp.zeros(3, dtype=wp.int32, device=d)  # put back [all, inner fluid], through a wall
         self.system = PPESystem(m, self.nbr, self.nbr_count)
         self.preconditioner = resolve_preconditioner(cs.preconditioner, nf)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
@@ -109,6 +109,19 @@ class ISPHSolver:
         self._chunk_dt = 0.0
         self.use_graph = d.is_cuda and wp.is_conditional_graph_supported()
         self._graph = None  # (state, captured step)
+        # the density term's target, each fluid particle's kernel sum in the initial layout [-]
+        self.kernel_sum_ref = wp.full(nf, m.params.kernel_sum_rest, dtype=float, device=d)
+        if m.params.density_rate > 0.0:
+            self._reference_kernel_sums()
+
+    def _reference_kernel_sums(self) -> None:
+        """kernel_sum_ref from the model's initial layout (a scratch state: restarts get the same)."""
+        m, s = self.model, self.model.state()
+        self.find_neighbors(s)
+        self.compute_geometry(s)
+        self._launch(ppe.reference_kernel_sums, m.n_fluid,
+                     [s.x, m.kind, self.row_type, m.dummy_wall, self.nbr, self.nbr_count, m.params],
+                     [self.kernel_sum_ref])
 
     def neighbor_table(self) -> np.ndarray:
         """The neighbour lists on the host, shape (n, max_neighbors) whatever the layout (slots past
@@ -225,7 +238,7 @@ class ISPHSolver:
             ppe.assemble_ppe,
             m.n_fluid,
             [s.x, self.v_star, s.v, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
-             self.dt, self.wall_force, m.params],
+             self.dt, self.wall_force, self.kernel_sum_ref, m.params],
             [sy.weight, sy.diag, sy.rhs_base, sy.div_v],
         )
         self.add_known_pressures(s)
@@ -403,6 +416,7 @@ class ISPHSolver:
             "neighbor_overflow": int(self.overflow.numpy()[0]),
             "wall_contacts": int(self.wall_contacts.numpy()[0]),
             "wall_contacts_inner": int(self.wall_contacts.numpy()[1]),
+            "wall_escapes": int(self.wall_contacts.numpy()[2]),
         }
 
     def free_surface_flags(self) -> np.ndarray:
