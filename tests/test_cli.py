@@ -53,6 +53,10 @@ def test_run_writes_outputs(tiny, tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", str(tiny), "--device", "cpu", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
+    # --quiet: the closing line alone (where the outputs are), and no CUDA-driver warning on a CPU
+    said = r.stderr.strip().splitlines()
+    assert len(said) == 1 and said[0].startswith("warpsph: completed, t = 0.05 s"), r.stderr
+    assert str(out) in said[0] and "particles.pvd" in said[0] and "summary.json" in said[0]
     lines = (out / "probes.csv").read_text().splitlines()
     assert lines[0] == "t,front,p_corner,gauge"
     assert len(lines) == 1 + 6  # t = 0, 0.01, ..., 0.05

@@ -275,3 +275,15 @@ def test_motion_table(tmp_path):
     with pytest.raises(CaseError) as ei:
         case_from_dict(case(motion={"kind": "table"}))
     assert "motion.table" in str(ei.value)
+
+
+def test_default_snapshot_cadence_about_a_hundred_a_run():
+    from conftest import make_case
+
+    """snapshot_interval = 0: the shortest whole number of output intervals giving at most about 100
+    snapshots (a 3 s run with outputs every 5 ms writes 101, not 601); a short run: every output."""
+    c = make_case(time={"end": 3.0, "output_interval": 0.005})
+    assert effective_snapshot_interval(c) == pytest.approx(0.03)
+    assert effective_snapshot_interval(make_case(time={"end": 0.1, "output_interval": 0.01})) == pytest.approx(0.01)
+    assert effective_snapshot_interval(make_case(time={"end": 3.0, "output_interval": 0.005},
+                                                 output={"snapshot_interval": 0.5})) == 0.5

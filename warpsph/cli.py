@@ -10,8 +10,10 @@ Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the run
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
+import tempfile
 
 from .config import CaseError, load_case
 
@@ -89,11 +91,33 @@ def _viewer(module: str):
         raise CaseError(f"the viewer needs the viewer extra ({err}): python3 -m pip install -e \".[viewer]\"")
 
 
+NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
+
+
+def _init_warp(wp) -> None:
+    """wp.init() without Warp's native "no CUDA driver" line: on a machine without the driver the
+    user has only the CPU, and the line says nothing to them. Anything else Warp prints on the
+    way stays (the native library writes to file descriptor 2, so it is caught there)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            kept = [line for line in tmp.read().decode(errors="replace").splitlines() if NO_DRIVER not in line]
+    if kept:
+        print("\n".join(kept), file=sys.stderr)
+
+
 def _device(name):
     import warp as wp
 
     wp.config.log_level = wp.LOG_ERROR  # no greeting or module-load lines in our output
-    wp.init()
+    _init_warp(wp)
     if name == "cuda" and not wp.is_cuda_available():
         raise CaseError("--device = cuda: no CUDA device is available here")
     return name
@@ -180,4 +204,27 @@ def _check(case, path) -> int:
         pre += f" ({so.pressure.multigrid.levels} grid levels, {' '.join(f'{a}x{b}' for a, b in so.pressure.multigrid.shapes)})"
     print(f"pressure: {case.solver.pressure}{pre}; hash grid {so.grid_dims[0]} x {so.grid_dims[1]} cells")
     print(f"device memory: {mem / 2**20:.1f} MiB in arrays ({mem / m.n:.0f} bytes a particle), plus the hash grid")
+    print(_outputs_line(case, m))
     return EXIT_OK
+
+
+VTU_BYTES_A_PARTICLE = 68  # a fluid snapshot's size over its particles (x, v, p, flags; binary)
+
+
+def _outputs_line(case, m) -> str:
+    """What a run of the case writes: probe rows, snapshots and their size (an estimate)."""
+    from .config import effective_snapshot_interval
+
+    rows = math.ceil(case.time.end / case.time.output_interval - 1e-9) + 1
+    text = f"outputs: {rows} probe rows"
+    if case.output.snapshots:
+        n = math.floor(case.time.end / effective_snapshot_interval(case) + 1e-9) + 1
+        each = VTU_BYTES_A_PARTICLE * m.n_fluid
+        walls = VTU_BYTES_A_PARTICLE * (m.n_wall + m.n_dummy) if case.output.walls else 0
+        text += (f"; {n} snapshots every {effective_snapshot_interval(case):.4g} s, about "
+                 f"{_size(n * each + walls)} in all ({_size(each)} each)")
+    return text
+
+
+def _size(b: float) -> str:
+    return f"{b / 2**20:.1f} MB" if b >= 2**20 else f"{b / 2**10:.0f} kB"

@@ -193,7 +193,7 @@ Baffle = Union[VerticalBaffle, HorizontalBaffle, PlateBaffle]
 class Output(_Table):
     """[output]: particle snapshot files."""
     snapshots: bool = True                                # write VTU/PVD particle snapshots
-    snapshot_interval: Annotated[float, Meta(ge=0)] = 0.0  # [s] 0 = time.output_interval
+    snapshot_interval: Annotated[float, Meta(ge=0)] = 0.0  # [s] 0 = about 100 a run, a whole number of output intervals
     walls: bool = True                                    # include wall/dummy particles
 
 
@@ -634,9 +634,17 @@ def effective_max_speed(case: Case) -> float:
     return 10.0 * math.sqrt(2.0 * g * case.tank.height) if g > 0 else math.inf
 
 
+SNAPSHOTS_A_RUN = 100  # the default cadence of snapshots: about this many a run
+
+
 def effective_snapshot_interval(case: Case) -> float:
-    """[s] output.snapshot_interval, or time.output_interval when it is 0."""
-    return case.output.snapshot_interval or case.time.output_interval
+    """[s] output.snapshot_interval, or when it is 0 the shortest whole number of output intervals
+    that gives at most about SNAPSHOTS_A_RUN snapshots over the run (a 3 s run with outputs every
+    5 ms: every 30 ms, 101 files, not 601)."""
+    if case.output.snapshot_interval:
+        return case.output.snapshot_interval
+    dt = case.time.output_interval
+    return dt * max(1, math.ceil(case.time.end / (SNAPSHOTS_A_RUN * dt) - 1e-9))
 
 
 def baffle_min_rows(case: Case) -> int:

@@ -446,7 +446,21 @@ class Run:
             _restore_sigint(previous)
             writer.close()
             self._summary(status)
+            self._closing_line(status, series is not None)
         return code
+
+    def _closing_line(self, status: str, snapshots: bool) -> None:
+        """One line on stderr, --quiet or not: how it ended and what to open."""
+        files = ["summary.json", "probes.csv"]
+        if snapshots:
+            files.append("particles.pvd (ParaView)")
+        if status == "unstable":
+            files.append("dump.npz (the state where it stopped)")
+        if status == "interrupted":
+            files.append("checkpoint.npz (warpsph run --resume)")
+        wall = time.perf_counter() - self._t_start
+        print(f"warpsph: {status}, t = {self.sim.state.t:.4g} s in {wall:.1f} s; outputs in {self.out_dir}: "
+              + ", ".join(files), file=sys.stderr, flush=True)
 
     def _dump(self):
         """State of a failed run, for inspection: dump.npz (NaN kept as they are)."""
