@@ -8,11 +8,11 @@ from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w, neighbor
 wp.set_module_options({"enable_backward": False})
 
 # stats slots
-STAT_MAX_SPEED = 0  # largest fluid speed [m/s]
-STAT_NONFINITE = 1  # fluid particles with a NaN or inf in x, v or p
-STAT_OUTSIDE = 2  # fluid particles outside the tank (beyond one spacing)
-STAT_MAX_P = 3  # largest |p| [Pa]
-STAT_PAIRED = 4  # fluid particles with a fluid neighbour nearer than a quarter spacing
+STAT_MAX_SPEED = wp.constant(0)  # largest fluid speed [m/s]
+STAT_NONFINITE = wp.constant(1)  # fluid particles with a NaN or inf in x, v or p
+STAT_OUTSIDE = wp.constant(2)  # fluid particles outside the tank (beyond one spacing)
+STAT_MAX_P = wp.constant(3)  # largest |p| [Pa]
+STAT_PAIRED = wp.constant(4)  # fluid particles with a fluid neighbour nearer than a quarter spacing
 N_STATS = 5
 
 
@@ -33,12 +33,12 @@ def reduce_fluid_stats(
     p_i = p[i]
     ok = wp.isfinite(x_i[0]) and wp.isfinite(x_i[1]) and wp.isfinite(v_i[0]) and wp.isfinite(v_i[1])
     if not (ok and wp.isfinite(p_i)):
-        wp.atomic_add(stats, 1, 1.0)
+        wp.atomic_add(stats, STAT_NONFINITE, 1.0)
         return
-    wp.atomic_max(stats, 0, wp.length(v_i))
-    wp.atomic_max(stats, 3, wp.abs(p_i))
+    wp.atomic_max(stats, STAT_MAX_SPEED, wp.length(v_i))
+    wp.atomic_max(stats, STAT_MAX_P, wp.abs(p_i))
     if x_i[0] < tank_lo[0] or x_i[1] < tank_lo[1] or x_i[0] > tank_hi[0] or x_i[1] > tank_hi[1]:
-        wp.atomic_add(stats, 2, 1.0)
+        wp.atomic_add(stats, STAT_OUTSIDE, 1.0)
 
 
 @wp.kernel
@@ -59,7 +59,7 @@ def count_collapsed_pairs(
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params)
         if kind[j] == FLUID and wp.length(x_i - x[j]) < 0.25 * params.dx:
-            wp.atomic_add(stats, 4, 1.0)
+            wp.atomic_add(stats, STAT_PAIRED, 1.0)
             return
 
 

@@ -32,6 +32,17 @@ from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel
 
 wp.set_module_options({"enable_backward": False})
 
+# the solvers' scalars on the device, (8,): one slot a quantity
+CG_RZ = wp.constant(0)  # r.z
+CG_PAP = wp.constant(1)  # d.Ad
+CG_RZ_NEW = wp.constant(2)  # the new r.z
+CG_RR = wp.constant(3)  # r.r (Jacobi: the second sweep's residual)
+CG_BB = wp.constant(4)  # b.b
+CG_TARGET = wp.constant(5)  # tol^2 b.b: the solve stops at r.r below it
+JACOBI_RR_FIRST = wp.constant(6)  # the first Jacobi sweep's residual (a pair of sweeps a round)
+SOLVE_ITERATIONS = wp.constant(7)  # the iteration count, beside the residual: one host read per solve
+N_SOLVER_SCALARS = 8
+
 
 @wp.kernel
 def assemble_ppe(
@@ -271,13 +282,13 @@ def jacobi_finish_pair(
         return
     iters[0] = iters[0] + 2
     more = int(1)
-    if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
+    if scalars[CG_RR] <= scalars[CG_TARGET] or iters[0] >= max_iterations:
         more = 0
     go[0] = more
-    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
-    scalars[6] = 0.0
+    scalars[SOLVE_ITERATIONS] = float(iters[0])
+    scalars[JACOBI_RR_FIRST] = 0.0
     if more != 0:
-        scalars[3] = 0.0
+        scalars[CG_RR] = 0.0
 
 
 # -- the reductions: each block sums its threads' terms in shared memory (wp.tile_sum) and adds the
@@ -293,9 +304,8 @@ def reduce_dim(n: int) -> int:
 
 
 # -- preconditioned conjugate gradients, with the scalars on the device -----------------------------
-# scalars: [0] r.z, [1] d.Ad, [2] new r.z, [3] r.r, [4] b.b, [5] tol^2 b.b, [7] iterations; iters[0]: iterations;
+# scalars: see the slots at the top; iters[0]: iterations;
 # go[0]: 1 while iterating (the condition of wp.capture_while: a captured graph loops on the device)
-CG_RZ, CG_PAP, CG_RZ_NEW, CG_RR, CG_BB, CG_TARGET = 0, 1, 2, 3, 4, 5
 
 
 @wp.kernel
@@ -325,9 +335,9 @@ def cg_start(
         rz = r_i * z_i
         rr = r_i * r_i
         bb = rhs[i] * rhs[i]
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=0)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=3)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=4)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=CG_RZ)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=CG_BB)
 
 
 @wp.kernel
@@ -344,7 +354,7 @@ def cg_matvec_dot(
     ad: wp.array(dtype=float),
     scalars: wp.array(dtype=float),
 ):
-    """ad = A d and scalars[1] += d.Ad (rows i < n; whole blocks, one atomic a block)."""
+    """ad = A d and scalars[CG_PAP] += d.Ad (rows i < n; whole blocks, one atomic a block)."""
     if go[0] == 0:
         return
     i = wp.tid()
@@ -353,7 +363,7 @@ def cg_matvec_dot(
         a = diag[i] * d[i] - row_coupling(i, d, weight, nbr, nbr_count, params)
         ad[i] = a
         dad = d[i] * a
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(dad)), offset=1)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(dad)), offset=CG_PAP)
 
 
 @wp.kernel
@@ -376,10 +386,10 @@ def cg_update_xr(
     rz = float(0.0)
     rr = float(0.0)
     if i < n:
-        pap = scalars[1]
+        pap = scalars[CG_PAP]
         alpha = float(0.0)
         if pap > 0.0:
-            alpha = scalars[0] / pap
+            alpha = scalars[CG_RZ] / pap
         x[i] = x[i] + alpha * d[i]
         r_i = r[i] - alpha * ad[i]
         z_i = r_i / diag[i]
@@ -387,8 +397,8 @@ def cg_update_xr(
         z[i] = z_i
         rz = r_i * z_i
         rr = r_i * r_i
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=2)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=3)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=CG_RZ_NEW)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
 
 
 @wp.kernel
@@ -409,8 +419,8 @@ def cg_start_residual(
         r[i] = r_i
         rr = r_i * r_i
         bb = rhs[i] * rhs[i]
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=3)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=4)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=CG_BB)
 
 
 @wp.kernel
@@ -431,15 +441,15 @@ def cg_update_xr_residual(
     i = wp.tid()
     rr = float(0.0)
     if i < n:
-        pap = scalars[1]
+        pap = scalars[CG_PAP]
         alpha = float(0.0)
         if pap > 0.0:
-            alpha = scalars[0] / pap
+            alpha = scalars[CG_RZ] / pap
         x[i] = x[i] + alpha * d[i]
         r_i = r[i] - alpha * ad[i]
         r[i] = r_i
         rr = r_i * r_i
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=3)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
 
 
 @wp.kernel
@@ -455,8 +465,8 @@ def cg_update_d(
         return
     i = wp.tid()
     beta = float(0.0)
-    if scalars[0] > 0.0:
-        beta = scalars[2] / scalars[0]
+    if scalars[CG_RZ] > 0.0:
+        beta = scalars[CG_RZ_NEW] / scalars[CG_RZ]
     d[i] = z[i] + beta * d[i]
 
 
@@ -472,16 +482,16 @@ def cg_finish_iteration(
     if go[0] == 0:
         return
     iters[0] = iters[0] + 1
-    scalars[0] = scalars[2]
+    scalars[CG_RZ] = scalars[CG_RZ_NEW]
     more = int(1)
-    if scalars[3] <= scalars[5] or iters[0] >= max_iterations:
+    if scalars[CG_RR] <= scalars[CG_TARGET] or iters[0] >= max_iterations:
         more = 0
     go[0] = more
-    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
-    scalars[1] = 0.0
-    scalars[2] = 0.0
+    scalars[SOLVE_ITERATIONS] = float(iters[0])
+    scalars[CG_PAP] = 0.0
+    scalars[CG_RZ_NEW] = 0.0
     if more != 0:
-        scalars[3] = 0.0
+        scalars[CG_RR] = 0.0
 
 
 @wp.kernel
@@ -494,12 +504,12 @@ def cg_set_target(
     go: wp.array(dtype=wp.int32),
 ):
     """One thread, after cg_start: the stopping threshold and whether to iterate at all."""
-    scalars[5] = tol_sq * scalars[4]
+    scalars[CG_TARGET] = tol_sq * scalars[CG_BB]
     iters[0] = 0
     more = int(1)
-    if scalars[3] <= scalars[5] or max_iterations <= 0:
+    if scalars[CG_RR] <= scalars[CG_TARGET] or max_iterations <= 0:
         more = 0
     go[0] = more
-    scalars[7] = float(iters[0])  # the count, beside the residual: one host read per solve
+    scalars[SOLVE_ITERATIONS] = float(iters[0])
     if more != 0:
-        scalars[3] = 0.0
+        scalars[CG_RR] = 0.0

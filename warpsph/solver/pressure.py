@@ -69,7 +69,7 @@ class PressureSolver:
         self.z = wp.zeros(n, dtype=float, device=d)  # preconditioned residual (scratch for Jacobi)
         self.d = wp.zeros(n, dtype=float, device=d)  # search direction (scratch for Jacobi)
         self.ad = wp.zeros(n, dtype=float, device=d)  # A d (A p at the start)
-        self.scalars = wp.zeros(8, dtype=float, device=d)  # see ppe.CG_*
+        self.scalars = wp.zeros(ppe.N_SOLVER_SCALARS, dtype=float, device=d)  # slots: ppe.CG_*, ...
         self.iters = wp.zeros(1, dtype=wp.int32, device=d)
         self.go = wp.zeros(1, dtype=wp.int32, device=d)
         self._p = None
@@ -107,14 +107,14 @@ class PressureSolver:
     def record(self, counter, log) -> None:
         """After start(): log[2 k] += iterations, log[2 k + 1] += 1 if not converged, k = counter[0]
         (device arrays, see ``kernels/schedule.py``)."""
-        wp.launch(schedule.record_solve, dim=1, inputs=[self.scalars, counter, 7, ppe.CG_RR, ppe.CG_TARGET],
+        wp.launch(schedule.record_solve, dim=1, inputs=[self.scalars, counter, ppe.SOLVE_ITERATIONS, ppe.CG_RR, ppe.CG_TARGET],
                   outputs=[log], device=self.system.device)
 
     def solve(self, p) -> None:
         """start(p), then read the iteration count and convergence back (one host read)."""
         self.start(p)
         sc = self.scalars.numpy()
-        self.iterations = int(sc[7])
+        self.iterations = int(sc[ppe.SOLVE_ITERATIONS])
         self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
 
 
@@ -129,7 +129,7 @@ class JacobiSolver(PressureSolver):
 
     def _iterate(self):
         s, n, dev = self.system, self.system.n_rows, self.system.device
-        for src, dst, slot in ((self._p, self.z, 6), (self.z, self._p, 3)):
+        for src, dst, slot in ((self._p, self.z, ppe.JACOBI_RR_FIRST), (self.z, self._p, ppe.CG_RR)):
             wp.launch(ppe.jacobi_sweep, dim=ppe.reduce_dim(n),
                       inputs=[n, s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
                       outputs=[dst, self.scalars], device=dev, block_dim=ppe.REDUCE_BLOCK)
