@@ -43,6 +43,14 @@ else S3="10000 100000 1000000"; S4=4000000; S2="10000 100000"; S5=1000000; S6="1
 b() { local name=$1 dir=$2 lim=$3; shift 3; echo "=== $name $(date +%T)" >> "$LOG"
   (cd "$R/$dir" && timeout "$lim" python3 -m benchmarks.step --device "$DEV" --out "$O/$name.json" "$@") >> "$LOG" 2>&1
   echo "=== $name rc=$? $(date +%T)" >> "$LOG"; }
+run5mm() {  # the paper's tank at 5 mm (17,280 fluid particles) for 5 s against real time: an ordinary run
+  (cd "$R/.devnew" && timeout "$1" python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
+     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
+  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null; }
+viewer() {  # the viewer's cost at 108,000 fluid particles with a websocket client
+  (cd "$R/.devnew" && PYTHONPATH=$PWD:$R/.devviewer/site:${PYTHONPATH:-} timeout "$1" python3 -m benchmarks.viewer_cost \
+     --device "$DEV" --client websocket --steps 400 --repeat 2 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
+  echo "rc=$?" >> "$O/viewer_log.txt"; }
 if [ "$mode" = run ]; then
   b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
   b step_sloshing_before .devbase 90 --sizes $S3 --no-baseline --label "before: row-major lists, an atomic a row, 128 x 128 grid"
@@ -55,37 +63,24 @@ if [ "$mode" = run ]; then
 elif [ "$mode" = last ]; then
   # the two headline figures in about 5 minutes: HEAD at 10k, 100k, 1M; the 5 mm run against real time
   b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
-  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
-     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
-  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
+  run5mm 110
 elif [ "$mode" = first ]; then
   # the headline figures in one call of about 7 minutes, for a lease with little device time left
   b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
   b step_sloshing_4M .devnew 60 --sizes $S4 --steps 5 --warmup 2 --stage-steps 1 --no-baseline --label "after, 4M"
-  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
-     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
-  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
+  run5mm 110
   b step_dam_break .devnew 45 --case dam_break --sizes $S6 --no-baseline --label "after"
 elif [ "$mode" = all ]; then
   # everything of one lease's second call (about 9 minutes): the step at 10k..1M and 4M, the 5 mm run
   # against real time, the probes at 10^4 for the CPU comparison here, the viewer's cost
   b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"
   b step_sloshing_4M .devnew 60 --sizes $S4 --steps 5 --warmup 2 --stage-steps 1 --no-baseline --label "after, 4M"
-  (cd "$R/.devnew" && timeout 110 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
-     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
-  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
+  run5mm 110
   (cd "$R/.devnew" && timeout 70 python3 -m benchmarks.device_compare cases/sloshing.toml --devices "$DEV" --end 2.0 \
      --set particles.spacing=0.0066 --out "$O/sloshing_10k_cuda.json") > "$O/compare_log.txt" 2>&1
   echo "rc=$?" >> "$O/compare_log.txt"
-  (cd "$R/.devnew" && PYTHONPATH=$PWD:$R/.devviewer/site:${PYTHONPATH:-} timeout 130 python3 -m benchmarks.viewer_cost \
-     --device "$DEV" --client websocket --steps 400 --repeat 2 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
-  echo "rc=$?" >> "$O/viewer_log.txt"
+  viewer 130
 elif [ "$mode" = more ]; then
-  # the paper's tank at 5 mm (17,280 fluid particles) against real time: an ordinary run
-  (cd "$R/.devnew" && timeout 100 python3 -m warpsph run cases/sloshing.toml --device "$DEV" --quiet \
-     --set particles.spacing=0.005 --set time.end=5.0 --set output.snapshots=false --out /tmp/run5mm) > "$O/run5mm_log.txt" 2>&1
-  echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null
-  (cd "$R/.devnew" && PYTHONPATH=$PWD:$R/.devviewer/site:${PYTHONPATH:-} timeout 150 python3 -m benchmarks.viewer_cost \
-     --device "$DEV" --client websocket --steps 400 --repeat 2 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
-  echo "rc=$?" >> "$O/viewer_log.txt"
+  run5mm 100
+  viewer 150
 fi
