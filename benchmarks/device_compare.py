@@ -88,7 +88,7 @@ def main(argv=None) -> int:
                   f"(range {span:.4g}; mean level {np.abs(a[ok]).mean() if ok.any() else float('nan'):.4g})")
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"case": args.case, "overrides": args.overrides, "end": end, "runs": records}, f, indent=1)
+            json.dump({"case": args.case, "overrides": args.overrides, "end": end, "runs": records}, f, indent=1, default=float)  # numpy scalars (float32 probe values) as floats
     return 0
 
 

@@ -355,3 +355,14 @@ def _no_playwright() -> bool:
     except ImportError:
         return True
     return False
+
+
+def test_auto_range_keeps_a_column_and_drops_a_spike():
+    """The auto colour range: a hydrostatic column's whole range (uniform values: mean +- 2.5 sd is
+    wider than min..max); one particle at 1.4 times the bottom pressure (seen at a swaying tank's
+    contact line) no longer takes the top of the map from the rest of the fluid."""
+    column = np.linspace(49.0, 1470.0, 480)
+    assert cm.auto_range(column) == pytest.approx((49.0, 1470.0))
+    lo, hi = cm.auto_range(np.append(column, 2098.0))
+    assert lo == pytest.approx(49.0) and 1470.0 < hi < 2000.0
+    assert cm.auto_range([np.nan, np.inf]) == (0.0, 0.0)

@@ -82,11 +82,19 @@ def colors_host(field: int, p, speed, kind, free_surface, lo: float, hi: float) 
     return out
 
 
+RANGE_SIGMAS = 2.5  # as warpsph.kernels.colors.RANGE_SIGMAS (the live frames' range)
+
+
 def auto_range(values) -> tuple[float, float]:
-    """(min, max) of the finite values; (0, 0) when there are none."""
-    v = np.asarray(values, dtype=np.float32)
+    """The colour range of the finite values: their mean -+ 2.5 standard deviations, within their min
+    and max (a hydrostatic column's whole range; one spike at a wall does not turn the rest of the
+    fluid one colour); (0, 0) when there are none."""
+    v = np.asarray(values, dtype=np.float64)
     v = v[np.isfinite(v)]
-    return (float(v.min()), float(v.max())) if v.size else (0.0, 0.0)
+    if not v.size:
+        return (0.0, 0.0)
+    mean, sd = v.mean(), v.std()
+    return (float(max(v.min(), mean - RANGE_SIGMAS * sd)), float(min(v.max(), mean + RANGE_SIGMAS * sd)))
 
 
 def colorbar_css(n_stops: int = 9) -> str:

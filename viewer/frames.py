@@ -41,13 +41,14 @@ class FrameRenderer:
         d, n = sim.device, sim.model.n
         self.points = wp.zeros((n, 3), dtype=wp.float32, device=d)
         self.rgb = wp.zeros((n, 3), dtype=wp.uint8, device=d)
-        self.value_range = wp.zeros(2, dtype=float, device=d)
+        self.value_range = wp.zeros(5, dtype=float, device=d)  # lo, hi (and field_range's sums)
         self.lut = wp.array(colormap.LUT, dtype=wp.uint8, device=d)
         self.palette = wp.array(colormap.PALETTE, dtype=wp.uint8, device=d)
 
     def render(self, field: int, fixed_range: tuple[float, float] | None = None) -> Frame:
         """Colour the particles by field (colormap.PRESSURE, ...) over fixed_range (lo, hi), or over
-        the fluid's min and max when None. One device sync (the copies)."""
+        the fluid's auto range when None (colormap.auto_range: mean +- 2.5 standard deviations, within
+        the min and max). One device sync (the copies)."""
         sim, m, s = self.sim, self.sim.model, self.sim.state
         d = sim.device
         if fixed_range is None:
@@ -55,13 +56,14 @@ class FrameRenderer:
             if field in colormap.SCALAR_FIELDS:
                 wp.launch(kc.field_range, dim=m.n_fluid, inputs=[s.v, s.p, field],
                           outputs=[self.value_range], device=d)
+                wp.launch(kc.finish_range, dim=1, inputs=[], outputs=[self.value_range], device=d)
         else:
-            self.value_range.assign(np.asarray(fixed_range, dtype=np.float32))
+            self.value_range.assign(np.asarray([*fixed_range, 0.0, 0.0, 0.0], dtype=np.float32))
         wp.launch(kc.particle_colors, dim=m.n,
                   inputs=[s.x, s.v, s.p, m.kind, sim.solver.row_type, self.lut, self.palette, field,
                           self.value_range],
                   outputs=[self.points, self.rgb], device=d)
-        lo, hi = (float(r) for r in self.value_range.numpy())
+        lo, hi = (float(r) for r in self.value_range.numpy()[:2])
         if field not in colormap.SCALAR_FIELDS or lo > hi:
             lo = hi = 0.0
         it = sim.ppe_iterations[-1] if sim.ppe_iterations else 0

@@ -20,14 +20,21 @@ def field_value(field: int, v_i: wp.vec2, p_i: float):
     return wp.length(v_i)
 
 
+RANGE_SIGMAS = 2.5  # the auto range: the fluid's mean +- this many standard deviations, within its min and max
+
+
 @wp.kernel
 def init_range(
     # outputs
     value_range: wp.array(dtype=float),
 ):
-    """value_range = (+inf, -inf), ready for field_range. One thread."""
+    """value_range (5,) = (+inf, -inf, 0, 0, 0): min, max, sum, sum of squares, count, for
+    field_range. One thread."""
     value_range[0] = 1.0e38
     value_range[1] = -1.0e38
+    value_range[2] = 0.0
+    value_range[3] = 0.0
+    value_range[4] = 0.0
 
 
 @wp.kernel
@@ -38,13 +45,33 @@ def field_range(
     # outputs
     value_range: wp.array(dtype=float),
 ):
-    """Min and max [Pa or m/s] of a scalar field over the fluid particles (launch over n_fluid),
-    finite values only; value_range comes from init_range."""
+    """Min, max, sum, sum of squares and count [Pa or m/s] of a scalar field over the fluid particles
+    (launch over n_fluid), finite values only; value_range comes from init_range, finish_range
+    makes the colour range of it."""
     i = wp.tid()
     f = field_value(field, v[i], p[i])
     if wp.isfinite(f):
         wp.atomic_min(value_range, 0, f)
         wp.atomic_max(value_range, 1, f)
+        wp.atomic_add(value_range, 2, f)
+        wp.atomic_add(value_range, 3, f * f)
+        wp.atomic_add(value_range, 4, 1.0)
+
+
+@wp.kernel
+def finish_range(
+    # outputs
+    value_range: wp.array(dtype=float),
+):
+    """value_range[0:2] = the colour range: mean -+ RANGE_SIGMAS standard deviations, within the min
+    and max (one particle's spike does not wash out the rest: a hydrostatic column's whole range
+    is inside it). One thread; nothing when there was no finite value."""
+    n = value_range[4]
+    if n > 0.0:
+        mean = value_range[2] / n
+        sd = wp.sqrt(wp.max(value_range[3] / n - mean * mean, 0.0))
+        value_range[0] = wp.max(value_range[0], mean - RANGE_SIGMAS * sd)
+        value_range[1] = wp.min(value_range[1], mean + RANGE_SIGMAS * sd)
 
 
 @wp.kernel
