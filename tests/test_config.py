@@ -287,3 +287,14 @@ def test_default_snapshot_cadence_about_a_hundred_a_run():
     assert effective_snapshot_interval(make_case(time={"end": 0.1, "output_interval": 0.01})) == pytest.approx(0.01)
     assert effective_snapshot_interval(make_case(time={"end": 3.0, "output_interval": 0.005},
                                                  output={"snapshot_interval": 0.5})) == 0.5
+
+
+def test_auto_preconditioner_by_device():
+    """"auto": multigrid from 10,000 fluid particles on the CPU, from 120,000 on CUDA (where a V-cycle
+    iteration's launches cost more than a hundred diagonal iterations below that: measured on an H100)."""
+    from warpsph.config import resolve_preconditioner
+
+    assert resolve_preconditioner("auto", 9_999) == "jacobi" and resolve_preconditioner("auto", 10_000) == "multigrid"
+    assert resolve_preconditioner("auto", 100_000, cuda=True) == "jacobi"
+    assert resolve_preconditioner("auto", 120_000, cuda=True) == "multigrid"
+    assert resolve_preconditioner("multigrid", 100, cuda=True) == "multigrid"

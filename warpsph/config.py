@@ -663,15 +663,21 @@ def support_radius(case: Case) -> float:
     return case.particles.support_ratio * case.particles.spacing
 
 
-MULTIGRID_MIN_FLUID = 10_000  # "auto": multigrid from this many fluid particles
+MULTIGRID_MIN_FLUID = 10_000  # "auto" on the CPU: multigrid from this many fluid particles
+MULTIGRID_MIN_FLUID_CUDA = 120_000  # "auto" on CUDA
 
 
-def resolve_preconditioner(name: str, n_fluid: int) -> str:
+def resolve_preconditioner(name: str, n_fluid: int, cuda: bool = False) -> str:
     """CG's preconditioner for ``[solver] preconditioner``: "auto" is the diagonal below
-    MULTIGRID_MIN_FLUID fluid particles and multigrid from there (measured on the CPU, sloshing case:
-    at 4,320 fluid particles, smooth start, the diagonal's 14.6 iterations a step cost less than the
-    V-cycle's set-up and 3.9 iterations, 112 against 130 s for 4 s; at 17k-289k, impulsive start,
-    multigrid ran the step 1.8 to 2.9 times faster; benchmarks/results/NOTES-perf.md)."""
+    MULTIGRID_MIN_FLUID fluid particles on the CPU (MULTIGRID_MIN_FLUID_CUDA on CUDA) and multigrid
+    from there. CPU (sloshing case): at 4,320 fluid particles, smooth start, the diagonal's 14.6
+    iterations a step cost less than the V-cycle's set-up and 3.9 iterations, 112 against 130 s for
+    4 s; at 17k-289k, impulsive start, multigrid ran the step 1.8 to 2.9 times faster. NVIDIA H100
+    (sloshing case, the first 20 steps): a V-cycle iteration costs about 210 us however small the
+    grid (its launches), a diagonal one 19-22 us up to 150k: diagonal / multigrid 2.52 / 2.65 ms a
+    step at 10k, 3.02 / 3.70 at 100k, 3.60 / 3.00 at 150k, 16.7 / 9.4 at 300k, 56.1 / 20.2 at 1M;
+    the paper's tank at 5 mm (17,280) ran 5 s in 5.2 s with the diagonal, 12.6 s with multigrid
+    (benchmarks/results/NOTES-perf.md)."""
     if name == "auto":
-        return "multigrid" if n_fluid >= MULTIGRID_MIN_FLUID else "jacobi"
+        return "multigrid" if n_fluid >= (MULTIGRID_MIN_FLUID_CUDA if cuda else MULTIGRID_MIN_FLUID) else "jacobi"
     return name

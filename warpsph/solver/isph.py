@@ -87,7 +87,7 @@ class ISPHSolver:
         self.tank_frame = 0
         self.wall_contacts = wp.zeros(3, dtype=wp.int32, device=d)  # put back [all, inner fluid], through a wall
         self.system = PPESystem(m, self.nbr, self.nbr_count)
-        self.preconditioner = resolve_preconditioner(cs.preconditioner, nf)
+        self.preconditioner = resolve_preconditioner(cs.preconditioner, nf, d.is_cuda)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega, preconditioner=self.preconditioner
         )
