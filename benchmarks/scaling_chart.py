@@ -84,10 +84,11 @@ def main(argv=None) -> int:
         return 2
     plot(all_series, args.out)
     md = os.path.splitext(args.out)[0] + ".md"
+    shown = " ".join(os.path.relpath(p, ROOT) for p in args.records) or "(every benchmarks/results/step_*.json)"
     with open(md, "w") as f:
         f.write("# Cost per step and PPE iterations against size\n\n"
-                "Regenerate: `python -m benchmarks.scaling_chart` (from benchmarks/results/step_*.json; "
-                "sloshing case, impulsive start, CG to 1e-4, three solves a step).\n\n"
+                f"Regenerate: `python -m benchmarks.scaling_chart {shown}` (sloshing case, impulsive start, "
+                "CG to 1e-4, three solves a step).\n\n"
                 f"![scaling]({os.path.basename(args.out)})\n\n{table(all_series)}\n")
     print(f"wrote {args.out} and {md}")
     return 0
