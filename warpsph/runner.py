@@ -252,9 +252,8 @@ class Simulation:
                   "ppe_iterations": np.asarray(self.ppe_iterations, dtype=np.int64)}
         scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
                    "unconverged_run": self.unconverged_run,
-                   "wall_contacts": int(self.solver.wall_contacts.numpy()[0]),
-                   "wall_contacts_inner": int(self.solver.wall_contacts.numpy()[1]),
-                   "wall_escapes": int(self.solver.wall_contacts.numpy()[2]),
+                   **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
+                              (int(c) for c in self.solver.wall_contacts.numpy()))),
                    **{f"volume_{k}": v for k, v in self.volume.reference().items()},
                    **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
         return arrays, scalars
@@ -487,10 +486,9 @@ class Run:
             "steps_per_second": (sim.state.step - self._start_step) / max(wall, 1e-9),
             "wall_s_per_sim_s": wall / max(sim.state.t - self._start_t, 1e-12),
             **sim.ppe_stats(),
-            "wall_contacts": int(sim.solver.wall_contacts.numpy()[0]),
-            "wall_contacts_inner": int(sim.solver.wall_contacts.numpy()[1]),
-            # fluid particles whose step ended inside a solid before the backstop put them back
-            "wall_escapes": int(sim.solver.wall_contacts.numpy()[2]),
+            # backstop: put back (all, inner fluid), and steps that ended inside a solid before that
+            **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
+                       (int(c) for c in sim.solver.wall_contacts.numpy()))),
             # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
             "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
                        "level_drift": sim.volume_last["level_drift"],

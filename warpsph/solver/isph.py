@@ -407,6 +407,7 @@ class ISPHSolver:
         self._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [s.x, m.kind, self.nbr, self.nbr_count, m.params],
                      [self.stats])
         st = self.stats.numpy()
+        wc = self.wall_contacts.numpy()
         return {
             "max_speed": float(st[diagnostics.STAT_MAX_SPEED]),
             "nonfinite": int(st[diagnostics.STAT_NONFINITE]),
@@ -414,9 +415,9 @@ class ISPHSolver:
             "max_pressure": float(st[diagnostics.STAT_MAX_P]),
             "collapsed": int(st[diagnostics.STAT_PAIRED]),
             "neighbor_overflow": int(self.overflow.numpy()[0]),
-            "wall_contacts": int(self.wall_contacts.numpy()[0]),
-            "wall_contacts_inner": int(self.wall_contacts.numpy()[1]),
-            "wall_escapes": int(self.wall_contacts.numpy()[2]),
+            "wall_contacts": int(wc[0]),
+            "wall_contacts_inner": int(wc[1]),
+            "wall_escapes": int(wc[2]),
         }
 
     def free_surface_flags(self) -> np.ndarray:
