@@ -104,7 +104,9 @@ class Solver(_Table):
     free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
     surface_pressure: Literal["depth", "zero"] = "depth"  # surface particles: p at dx/2 under the surface (p = 0 on the water's surface), or p = 0 on their centres
     max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
-    wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] PPE solves a step, each followed by the walls' Neumann update
+    clamp_pressure: bool = True                           # p = max(p, 0) on the fluid after each solve: the liquid takes no tension
+    wall_pressure: Literal["extrapolated", "mirror"] = "extrapolated"  # walls in the PPE: a pressure extrapolated from the fluid (wall_iterations solves a step), or (experimental) each wall or dummy neighbour mirrors the fluid particle's pressure across the wall (one solve a step)
+    wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] with wall_pressure = "extrapolated": PPE solves a step, each followed by the walls' Neumann update
     wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1)] = 0.0  # [-] tolerance of the solves before the last (0: tolerance)
     divergence_relaxation: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] share of the last step's divergence removed a step (1: the paper)
     density_relaxation_time: Annotated[float, Meta(ge=0)] = 0.0  # [s] time scale of the density-invariant source term (0: off)
