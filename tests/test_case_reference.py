@@ -58,3 +58,22 @@ def test_every_key_has_a_row_with_its_default(table):
             continue
         named = [r for r in mine if re.search(rf"\b{f.name}\b", r[0] + " " + r[2])]
         assert named, f"[{table}] {f.name} has no row in the README's case file reference"
+
+
+def test_readme_reference_is_the_schema():
+    """The README's table is the one generated from the schema's descriptions (units and meanings live
+    once, in warpsph/config.py): regenerate it with ``python -m warpsph.case_reference``."""
+    from warpsph.config import reference_table
+
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    assert reference_table() in text + "\n", "README's case file reference differs from the schema: regenerate it"
+
+
+def test_every_field_has_units_and_meaning():
+    """reference_table() raises on a field without a description; every table is in it."""
+    from warpsph.config import reference_table
+
+    table = reference_table()
+    for key in ("[time] end", "[solver] wall_pressure", '[[probes]] kind = "force"', "[[baffles]] thickness",
+                "[[fluid]] min", "[initial_surface] seeding"):
+        assert f"`{key}`" in table, key

@@ -53,91 +53,95 @@ class _Table(msgspec.Struct, forbid_unknown_fields=True):
 
 class Time(_Table):
     """[time]: simulated duration, output cadence and time-step limits."""
-    end: Pos                                              # [s] simulated end time
-    output_interval: Pos                                  # [s] probe/CSV output period
-    cfl: Annotated[float, Meta(gt=0, le=1)] = 0.2         # [-] Courant number on max speed
-    dt_max: Pos = 1e-3                                    # [s] upper bound on the step
-    viscous_number: Annotated[float, Meta(gt=0, le=0.5)] = 0.125  # [-] dt <= C*dx^2/nu
-    force_number: Annotated[float, Meta(gt=0, le=1)] = 0.25  # [-] dt <= C*sqrt(dx/|a|)
+    end: Annotated[Pos, Meta(description="simulated end time [s]")]
+    output_interval: Annotated[Pos, Meta(description="probe rows and snapshots every this [s]")]
+    cfl: Annotated[float, Meta(gt=0, le=1, description="Courant number: dt <= cfl dx / max speed")] = 0.2
+    dt_max: Annotated[Pos, Meta(description="upper bound on dt [s]")] = 1e-3
+    viscous_number: Annotated[float, Meta(gt=0, le=0.5, description="dt <= viscous_number dx^2 / (nu + nu_t)")] = 0.125
+    force_number: Annotated[float, Meta(gt=0, le=1, description="dt <= force_number sqrt(dx / g)")] = 0.25
 
 
 class Particles(_Table):
     """[particles]: initial lattice spacing and kernel/neighbour settings."""
-    spacing: Pos                                          # [m] initial particle spacing dx
-    support_ratio: Annotated[float, Meta(ge=1.5, le=4.0)] = 2.6  # [-] kernel support / dx
-    max_neighbors: Annotated[int, Meta(ge=16, le=256)] = 64      # [-] neighbour list capacity
-    neighbor_layout: Literal["auto", "particle", "slot"] = "auto"  # lists' memory order (auto: slot on CUDA)
+    spacing: Annotated[Pos, Meta(description="particle spacing dx [m]")]
+    support_ratio: Annotated[float, Meta(ge=1.5, le=4.0, description="kernel support radius / dx (about 21 neighbours)")] = 2.6
+    max_neighbors: Annotated[int, Meta(ge=16, le=256, description="neighbour-list slots; more is a \"particle clustering\" stop")] = 64
+    neighbor_layout: Annotated[Literal["auto", "particle", "slot"], Meta(description="memory order of the lists: `\"slot\"` (slot k of all particles together: coalesced on a GPU), `\"particle\"` (each particle's list together: one CPU core walks it); auto picks slot on CUDA. Same results either way")] = "auto"
 
 
 class Tank(_Table):
     """[tank]: rectangular tank, origin at the bottom-left inner corner."""
-    length: Pos                                           # [m] inner length (x)
-    height: Pos                                           # [m] inner height (y)
-    closed: bool = False                                  # a lid at y = height (sloshing tanks)
+    length: Annotated[Pos, Meta(description="inner length (x) [m], origin at the bottom-left inner corner")]
+    height: Annotated[Pos, Meta(description="inner height (y) [m]")]
+    closed: Annotated[bool, Meta(description="a lid at y = height (wall and dummy rows like the others)")] = False
 
 
 class FluidBlock(_Table):
     """[[fluid]]: an axis-aligned block of water, corners in the tank frame."""
-    min: Vec2                                             # [m] lower-left corner (x, y)
-    max: Vec2                                             # [m] upper-right corner (x, y)
+    min: Annotated[Vec2, Meta(description="lower-left corner (x, y) of a block of water [m] (lattice cells whose centres lie inside)")]
+    max: Annotated[Vec2, Meta(description="upper-right corner (x, y) [m]")]
 
 
 class FluidProperties(_Table):
     """[fluid_properties]: physical properties of the liquid and gravity."""
-    density: Pos = 1000.0                                 # [kg/m^3] rest density
-    viscosity: Annotated[float, Meta(ge=0)] = 1.0e-6      # [m^2/s] kinematic viscosity
-    gravity: Vec2 = (0.0, -9.81)                          # [m/s^2] body acceleration (may be 0)
+    density: Annotated[Pos, Meta(description="rest density [kg/m^3]")] = 1000.0
+    viscosity: Annotated[float, Meta(ge=0, description="kinematic viscosity [m^2/s]")] = 1.0e-6
+    gravity: Annotated[Vec2, Meta(description="body acceleration [m/s^2] (may be 0)")] = (0.0, -9.81)
 
 
 class Solver(_Table):
     """[solver]: pressure Poisson solver, turbulence, shifting and free-surface settings."""
-    pressure: Literal["jacobi", "cg"] = "cg"              # Poisson solver
-    tolerance: Annotated[float, Meta(gt=0, lt=1)] = 1e-4  # [-] relative residual to stop at
-    max_iterations: Annotated[int, Meta(ge=1)] = 500      # [-] Poisson iterations per step
-    jacobi_omega: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] Jacobi damping factor
-    preconditioner: Literal["auto", "jacobi", "multigrid"] = "auto"  # of CG: multigrid V-cycle, diagonal, or auto (by size)
-    turbulence: Literal["laminar", "sps"] = "laminar"     # SPS = Smagorinsky sub-particle scale
-    smagorinsky_constant: Pos = 0.2                       # [-] Cs of the SPS model
-    shifting: Annotated[float, Meta(ge=0, le=1.0)] = 0.03  # [-] shifting coefficient: A (fickian) or eps (paper: 0..0.1)
-    shifting_model: Literal["paper", "fickian", "velocity"] = "fickian"  # dr = -A h^2 sum V grad W_ij a step (Lind 2012), -A h |u| dt sum V grad W_ij (Skillen 2013: the same per distance travelled, whatever dt), or the paper's eps sum V r_ij W_ij
-    kernel_correction: bool = True                        # renormalise kernel gradients
-    free_surface_threshold: Annotated[float, Meta(gt=0, lt=2)] = 1.6  # [-] div(r) below = surface
-    surface_pressure: Literal["depth", "zero"] = "depth"  # surface particles: p at dx/2 under the surface (p = 0 on the water's surface), or p = 0 on their centres
-    max_shift: Annotated[float, Meta(ge=0, le=1)] = 0.2   # [-] cap on one shift, fraction of dx
-    clamp_pressure: bool = True                           # p = max(p, 0) on the fluid after each solve: the liquid takes no tension
-    wall_pressure: Literal["extrapolated", "mirror"] = "extrapolated"  # walls in the PPE: a pressure extrapolated from the fluid (wall_iterations solves a step), or (experimental) each wall or dummy neighbour mirrors the fluid particle's pressure across the wall (one solve a step)
-    wall_iterations: Annotated[int, Meta(ge=1, le=20)] = 3  # [-] with wall_pressure = "extrapolated": PPE solves a step, each followed by the walls' Neumann update
-    wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1)] = 0.0  # [-] tolerance of the solves before the last (0: tolerance)
-    divergence_relaxation: Annotated[float, Meta(gt=0, le=1)] = 1.0  # [-] share of the last step's divergence removed a step (1: the paper)
-    density_relaxation_time: Annotated[float, Meta(ge=0)] = 0.0  # [s] time scale of the density-invariant source term (0: off)
-    collision_distance: Annotated[float, Meta(ge=0, lt=1)] = 0.5  # [-] fluid pairs nearer than this (fraction of dx) and closing lose their closing speed (0: off)
-    collision_restitution: Annotated[float, Meta(ge=0, le=1)] = 0.2  # [-] share of the closing speed a colliding pair keeps, reversed
+    pressure: Annotated[Literal["jacobi", "cg"], Meta(description="`\"cg\"` (preconditioned CG, symmetric Laplacian) or `\"jacobi\"` (the paper's Laplacian)")] = "cg"
+    tolerance: Annotated[float, Meta(gt=0, lt=1, description="relative residual |b - Ap| / |b| of each solve")] = 1e-4
+    max_iterations: Annotated[int, Meta(ge=1, description="per solve")] = 500
+    jacobi_omega: Annotated[float, Meta(gt=0, le=1, description="Jacobi damping")] = 1.0
+    preconditioner: Annotated[Literal["auto", "jacobi", "multigrid"], Meta(description="of CG: `\"multigrid\"` (a V-cycle of aggregation multigrid on a background grid: about 10 iterations a step at any size, each dearer), `\"jacobi\"` (the diagonal: iterations grow with resolution) or `\"auto\"`: multigrid from 10,000 fluid particles on the CPU and from 120,000 on CUDA, the diagonal below (the crossovers measured: CPU; NVIDIA H100)")] = "auto"
+    turbulence: Annotated[Literal["laminar", "sps"], Meta(description="or `\"sps\"` (Smagorinsky eddy viscosity, `smagorinsky_constant` 0.2)")] = "laminar"
+    smagorinsky_constant: Annotated[Pos, Meta(description="C_s of the SPS eddy viscosity, nu_t = (C_s dx)^2 |S|")] = 0.2
+    shifting: Annotated[float, Meta(ge=0, le=1.0, description="the shift's coefficient: A of `shifting_model = \"fickian\"` (dr = -A h^2 sum V grad W_ij a step), A of `\"velocity\"` (dr = -A h |u| dt sum V grad W_ij, Skillen et al. 2013) or eps of `\"paper\"` (0 to 0.1); 0 switches shifting off")] = 0.03
+    shifting_model: Annotated[Literal["paper", "fickian", "velocity"], Meta(description="`\"fickian\"`, `\"velocity\"` or `\"paper\"` (above)")] = "fickian"
+    kernel_correction: Annotated[bool, Meta(description="Bonet-Lok corrected gradients")] = True
+    free_surface_threshold: Annotated[float, Meta(gt=0, lt=2, description="free surface where div r is below this")] = 1.6
+    surface_pressure: Annotated[Literal["depth", "zero"], Meta(description="free-surface particles take rho |g - a| dx/2, so p = 0 on the water's surface half a spacing above them; `\"zero\"`: p = 0 on the particles (the whole pressure field dx/2 low) (`docs/free_surface.md`)")] = "depth"
+    max_shift: Annotated[float, Meta(ge=0, le=1, description="largest shift a step, in spacings")] = 0.2
+    clamp_pressure: Annotated[bool, Meta(description="p = max(p, 0) on the fluid after each solve: the liquid takes no tension (no cavitation model)")] = True
+    wall_pressure: Annotated[Literal["extrapolated", "mirror"], Meta(description="the walls' and dummies' pressure in the fluid's pressure equation: `\"extrapolated\"` from the fluid (paper Eq. 18), the solve and that update alternating `wall_iterations` times a step; `\"mirror\"` (experimental): each wall or dummy neighbour mirrors the fluid particle's own pressure across the wall (the Neumann condition normal to it, the fluid's gradient along it), one solve a step (`docs/walls.md`: it holds an impulsive start at any spacing, where the extrapolated walls fall behind below about 0.5 mm, but the sway's wall pressure is 15 % high on one side)")] = "extrapolated"
+    wall_iterations: Annotated[int, Meta(ge=1, le=20, description="with `wall_pressure = \"extrapolated\"`: solves a step, each followed by the walls' Neumann update")] = 3
+    wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1, description="tolerance of the solves before a step's last (0: `tolerance`); 1e-3 saved 32 % of the diagonal-preconditioned iterations on the sloshing case")] = 0.0
+    divergence_relaxation: Annotated[float, Meta(gt=0, le=1, description="share of the divergence V^n still has that a step removes (1: the paper; lower is quieter but not incompressible, docs/sloshing.md)")] = 1.0
+    density_relaxation_time: Annotated[float, Meta(ge=0, description="[s] the density-invariant term of the pressure equation's source (Asai et al. 2012's mixed form): where particles have spread or crowded, the source restores each particle's kernel sum in the layout the run starts from (a full lattice's, or a stretched wave's) over this time; 0 = off. 0.05 s holds the fluid's area to 0.1-0.2 % and all but removes the wall backstop's contacts in the dam break (`docs/time_step.md`)")] = 0.0
+    collision_distance: Annotated[float, Meta(ge=0, lt=1, description="fluid pairs that would end a step nearer than this (in spacings) while closing lose their closing speed (0 = off)")] = 0.5
+    collision_restitution: Annotated[float, Meta(ge=0, le=1, description="share of the closing speed such a pair keeps, reversed")] = 0.2
 
 
 class _Probe(_Table, tag_field="kind"):
     """Base of [[probes]]; ``name`` becomes a CSV column."""
-    name: str
+    name: Annotated[str, Meta(description="the probe's CSV column (a force probe's: `<name>_fx`, `<name>_fy`)")]
 
 
 class PressureProbe(_Probe, tag="pressure"):
-    """[[probes]] kind="pressure": pressure at a point."""
-    position: Vec2                                        # [m] point in the tank frame
+    """[[probes]] kind="pressure": gauge pressure [Pa] at a point of the tank (NaN with no fluid near)."""
+    position: Annotated[Vec2, Meta(description="point of the tank [m] (tank frame)")]
 
 
 class WaveGauge(_Probe, tag="wave_gauge"):
-    """[[probes]] kind="wave_gauge": free-surface elevation at a station."""
-    x: float                                              # [m] station, tank frame
+    """[[probes]] kind="wave_gauge": free-surface height [m] on the vertical line at x: the highest point
+    where the fluid's kernel sum crosses 1/2 (spray is not read; NaN where dry)."""
+    x: Annotated[float, Meta(description="station [m] (tank frame)")]
 
 
 class FrontProbe(_Probe, tag="front"):
-    """[[probes]] kind="front": position of the leading fluid front (dam break)."""
-    direction: Literal["+x", "-x"] = "+x"                 # direction the front travels
+    """[[probes]] kind="front": the leading edge of the fluid [m] (its largest x, plus dx/2: the dam break)."""
+    direction: Annotated[Literal["+x", "-x"], Meta(description="`\"+x\"` or `\"-x\"`: the way the front travels")] = "+x"
 
 
 class ForceProbe(_Probe, tag="force"):
-    """[[probes]] kind="force": pressure force [N/m, per unit depth] of the fluid on a wall group,
-    written as two columns ``<name>_fx``, ``<name>_fy``."""
-    group: str = "tank"                                   # "tank", "tank:left|right|bottom|lid", "baffle:K"
+    """[[probes]] kind="force": the fluid's pressure force on a wall group [N/m, per unit depth], two
+    columns ``<name>_fx``, ``<name>_fy``: the sum over the group's submerged wall particles of -p a, a the
+    particle's wetted lattice faces (dx n on a flat wall, n into the fluid): the wall pushed out of the
+    fluid is positive along the axes; each face's pressure is read half a spacing from its wall particle
+    (still water: right wall +rho g H^2/2, bottom -rho g H L; tests/test_force_probes.py)."""
+    group: Annotated[str, Meta(description="`\"tank\"`, `\"tank:left\"`, `\"tank:right\"`, `\"tank:bottom\"`, `\"tank:lid\"` or `\"baffle:K\"` (K the index in `[[baffles]]`, from 0)")] = "tank"
 
 
 Probe = Union[PressureProbe, WaveGauge, FrontProbe, ForceProbe]
@@ -151,7 +155,7 @@ def probe_columns(probe) -> list[str]:
 
 class _Baffle(_Table, tag_field="kind", kw_only=True):
     """Base of [[baffles]]: rigid, moving with the tank, built of wall and dummy particles."""
-    thickness: Annotated[float, Meta(ge=0)] = 0.0         # [m] 0 = the least that works (baffle_min_rows spacings)
+    thickness: Annotated[float, Meta(ge=0, description="[m]; 0 = the least that works, 2 ceil(support_ratio - 1) spacings (4 at the default 2.6): with fewer the fluid sees the far face's pressure")] = 0.0
 
     def _t(self, case) -> float:
         return self.thickness or baffle_min_rows(case) * case.particles.spacing
@@ -159,8 +163,8 @@ class _Baffle(_Table, tag_field="kind", kw_only=True):
 
 class VerticalBaffle(_Baffle, tag="vertical"):
     """[[baffles]] kind="vertical": standing on the bottom, centred at x."""
-    x: float                                              # [m] centre line
-    height: Annotated[float, Meta(gt=0)]                  # [m] D
+    x: Annotated[float, Meta(description="centre line [m]")]
+    height: Annotated[float, Meta(gt=0, description="D [m], from the bottom")]
 
     def rectangle(self, case):
         t = self._t(case)
@@ -169,9 +173,9 @@ class VerticalBaffle(_Baffle, tag="vertical"):
 
 class HorizontalBaffle(_Baffle, tag="horizontal"):
     """[[baffles]] kind="horizontal": from the left or right wall, its lower face at height y."""
-    side: Literal["left", "right"]
-    y: Annotated[float, Meta(ge=0)]                       # [m] h_b, lower face
-    length: Annotated[float, Meta(gt=0)]                  # [m] D
+    side: Annotated[Literal["left", "right"], Meta(description="`\"left\"` or `\"right\"`: the wall it stands out from")]
+    y: Annotated[float, Meta(ge=0, description="h_b [m], its lower face")]
+    length: Annotated[float, Meta(gt=0, description="D [m]")]
 
     def rectangle(self, case):
         t, L = self._t(case), case.tank.length
@@ -181,9 +185,10 @@ class HorizontalBaffle(_Baffle, tag="horizontal"):
 
 
 class PlateBaffle(_Baffle, tag="plate"):
-    """[[baffles]] kind="plate": any rectangle [min, max]."""
-    min: Vec2                                             # [m]
-    max: Vec2                                             # [m]
+    """[[baffles]] kind="plate": any rectangle [min, max]. Baffles are wall and dummy particles moving with
+    the tank; no fluid is seeded inside; one that does not fit the tank is an error."""
+    min: Annotated[Vec2, Meta(description="lower-left corner [m]")]
+    max: Annotated[Vec2, Meta(description="upper-right corner [m]")]
 
     def rectangle(self, case):
         return (self.min[0], self.min[1], self.max[0], self.max[1])
@@ -194,17 +199,17 @@ Baffle = Union[VerticalBaffle, HorizontalBaffle, PlateBaffle]
 
 class Output(_Table):
     """[output]: particle snapshot files."""
-    snapshots: bool = True                                # write VTU/PVD particle snapshots
-    snapshot_interval: Annotated[float, Meta(ge=0)] = 0.0  # [s] 0 = about 100 a run, a whole number of output intervals
-    walls: bool = True                                    # include wall/dummy particles
+    snapshots: Annotated[bool, Meta(description="VTU/PVD particle snapshots; `warpsph check` says how many and about how large")] = True
+    snapshot_interval: Annotated[float, Meta(ge=0, description="[s] between snapshots; 0 = about 100 a run, a whole number of output intervals")] = 0.0
+    walls: Annotated[bool, Meta(description="the wall and dummy particles in the snapshots too")] = True
 
 
 class Guards(_Table):
     """[guards]: conditions that stop a diverging run."""
-    max_speed: Annotated[float, Meta(ge=0)] = 0.0         # [m/s] 0 = 10*sqrt(2|g|H)
-    max_outside_fraction: Annotated[float, Meta(ge=0)] = 0.0  # [-] fluid fraction allowed out
-    max_unconverged_steps: Annotated[int, Meta(ge=1)] = 20    # [-] consecutive unconverged solves
-    max_collapsed_fraction: Annotated[float, Meta(ge=0, le=1)] = 0.02  # [-] fluid share allowed a neighbour nearer than dx/4
+    max_speed: Annotated[float, Meta(ge=0, description="stop above this speed [m/s]; 0 = 10 sqrt(2 g H_tank)")] = 0.0
+    max_outside_fraction: Annotated[float, Meta(ge=0, description="fraction of fluid allowed outside the tank")] = 0.0
+    max_unconverged_steps: Annotated[int, Meta(ge=1, description="stop after this many steps in a row whose pressure solve did not converge")] = 20
+    max_collapsed_fraction: Annotated[float, Meta(ge=0, le=1, description="stop when more than this share of the fluid has a neighbour nearer than dx/4 (clustering)")] = 0.02
 
 
 class Motion(_Table):
@@ -216,13 +221,13 @@ class Motion(_Table):
     frame "inertial": walls move and their acceleration enters the Neumann condition; "tank": walls
     stay, the fluid feels the body force -x''(t) instead (the same physics, in the tank's frame).
     """
-    kind: Literal["none", "sine", "table"] = "none"
-    amplitude: Annotated[float, Meta(ge=0)] = 0.0         # [m] sine: A
-    period: Annotated[float, Meta(gt=0)] = 1.0            # [s] sine: T
-    phase: float = 0.0                                    # [rad] sine
-    ramp: Annotated[float, Meta(ge=0)] = 0.0              # [s] smooth start (0: impulsive)
-    table: str = ""                                       # CSV of t [s], x [m], for kind = "table"
-    frame: Literal["inertial", "tank"] = "inertial"       # where the equations are solved
+    kind: Annotated[Literal["none", "sine", "table"], Meta(description="`\"none\"` (a tank at rest), `\"sine\"` or `\"table\"`. The case is built where the motion puts the tank at t = 0: with x(0) != 0 (a phase, a table that starts away from 0) the fluid, walls and baffles all start displaced by x(0), the fluid at rest")] = "none"
+    amplitude: Annotated[float, Meta(ge=0, description="sine: A [m], x = r(t) A sin(2 pi t / T + phase)")] = 0.0
+    period: Annotated[float, Meta(gt=0, description="sine: T [s]")] = 1.0
+    phase: Annotated[float, Meta(description="sine: phase [rad]")] = 0.0
+    ramp: Annotated[float, Meta(ge=0, description="sine: r(t), a C2 smooth start over this time [s]; 0 = impulsive (the tank jumps to A omega cos(phase) at t = 0)")] = 0.0
+    table: Annotated[str, Meta(description="table: CSV of t [s], x [m], relative to the case file, linearly interpolated")] = ""
+    frame: Annotated[Literal["inertial", "tank"], Meta(description="walls move and their acceleration enters the Neumann condition; `\"tank\"`: walls stay, the fluid feels -x''(t) (tested to agree)")] = "inertial"
 
 
 class InitialSurface(_Table):
@@ -234,15 +239,15 @@ class InitialSurface(_Table):
     the lattice cells under the curve are seeded (a staircase, the amplitude rounded to whole
     spacings; measured to blow up, docs/linear_sloshing.md).
     """
-    mode: Annotated[int, Meta(ge=1)] = 1                  # [-] n
-    amplitude: float = 0.0                                # [m] a (< 0: a trough at x = 0)
-    seeding: Literal["stretched", "lattice"] = "stretched"
+    mode: Annotated[int, Meta(ge=1, description="n of the standing wave the run starts from, at rest: free surface h + a cos(n pi x / L), h the top of the highest fluid block, L the tank length")] = 1
+    amplitude: Annotated[float, Meta(description="a [m] (0 = flat; < 0: a trough at x = 0); the trough stays a spacing above the bottom, the crest inside the tank and below any baffle")] = 0.0
+    seeding: Annotated[Literal["stretched", "lattice"], Meta(description="the fluid columns reaching h are stretched to the curve (smooth, any amplitude); `\"lattice\"`: the lattice cells under the curve (a staircase, a rounded to whole spacings; its steps blow the solver up: docs/linear_sloshing.md)")] = "stretched"
 
 
 class Case(_Table, kw_only=True):
     """A whole case file."""
-    name: str = ""                                        # short case name
-    description: str = ""                                 # free text
+    name: Annotated[str, Meta(description="short case name (a label)")] = ""
+    description: Annotated[str, Meta(description="free text (a label)")] = ""
     time: Time
     particles: Particles
     tank: Tank
@@ -609,17 +614,10 @@ def case_to_dict(case: Case) -> dict:
 
 
 def dump_toml(case: Case) -> str:
-    """Serialise a case to TOML text that reloads to an equal :class:`Case`."""
-    head, body = [], []
-    for k, v in case_to_dict(case).items():
-        if isinstance(v, dict):
-            body += ["", f"[{_key(k)}]"] + [f"{_key(a)} = {_fmt(b, 0)}" for a, b in v.items()]
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            for x in v:
-                body += ["", f"[[{_key(k)}]]"] + [f"{_key(a)} = {_fmt(b, 0)}" for a, b in x.items()]
-        else:
-            head.append(f"{_key(k)} = {_fmt(v, 0)}")
-    return "\n".join(head + body).lstrip("\n") + "\n"
+    """Serialise a case to TOML text that reloads to an equal :class:`Case` (tomli-w)."""
+    import tomli_w
+
+    return tomli_w.dumps(case_to_dict(case))
 
 
 # ----------------------------------------------------------------- derived quantities
@@ -683,3 +681,71 @@ def resolve_preconditioner(name: str, n_fluid: int, cuda: bool = False) -> str:
     if name == "auto":
         return "multigrid" if n_fluid >= (MULTIGRID_MIN_FLUID_CUDA if cuda else MULTIGRID_MIN_FLUID) else "jacobi"
     return name
+
+
+# ----------------------------------------------------------------- the case file reference
+def _shown_default(value) -> str:
+    """A default as the reference table writes it ("—": required)."""
+    if value is msgspec.NODEFAULT:
+        return "—"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(f"{v:g}" for v in value) + "]"
+    return f"{value:g}"
+
+
+def _field_rows(cls, key: str) -> list[str]:
+    rows = []
+    for f in msgspec.inspect.type_info(cls).fields:
+        desc = getattr(f.type, "extra_json_schema", None) or {}
+        if "description" not in desc:
+            raise ValueError(f"{cls.__name__}.{f.name}: no description in the schema")
+        default = f.default if f.default_factory is msgspec.NODEFAULT else f.default_factory()
+        text = desc["description"].replace("|", "\\|")
+        rows.append(f"| `{key} {f.name}`".replace("` ", "`", 1 if not key else 0) + f" | {_shown_default(default)} | {text} |")
+    return rows
+
+
+def _kind_line(cls) -> str:
+    """The docstring of a tagged table after its heading (``[[probes]] kind="x": ...``), one line."""
+    doc = " ".join((cls.__doc__ or "").split())
+    return doc.split(": ", 1)[1].replace("|", "\\|").replace("``", "`")
+
+
+def reference_table() -> str:
+    """The README's case file reference, a Markdown table generated from the schema's descriptions
+    (tests/test_case_reference.py checks that the README holds it as it is)."""
+    lines = ["| key | default | meaning |", "| --- | --- | --- |"]
+    for f in msgspec.inspect.type_info(Case).fields:
+        if f.name in ("name", "description"):
+            lines += _field_rows_top(f)
+    tagged = {"probes": (_Probe, [PressureProbe, WaveGauge, FrontProbe, ForceProbe]),
+              "baffles": (_Baffle, [VerticalBaffle, HorizontalBaffle, PlateBaffle])}
+    for name, sub in Case.__annotations__.items():
+        if name in ("name", "description"):
+            continue
+        if name in tagged:
+            base, kinds = tagged[name]
+            base_fields = {f.name for f in msgspec.inspect.type_info(base).fields}
+            for k in kinds:
+                tag = msgspec.inspect.type_info(k).tag
+                lines.append(f'| `[[{name}]] kind = "{tag}"` | | {_kind_line(k)} |')
+                own = [r for r in _field_rows(k, f"[[{name}]]")
+                       if r.split("`")[1].split()[-1] not in base_fields]
+                lines += own
+            lines += _field_rows(base, f"[[{name}]]")
+            continue
+        cls = {"time": Time, "particles": Particles, "tank": Tank, "fluid": FluidBlock,
+               "fluid_properties": FluidProperties, "solver": Solver, "output": Output, "guards": Guards,
+               "motion": Motion, "initial_surface": InitialSurface}[name]
+        lines += _field_rows(cls, f"[[{name}]]" if name == "fluid" else f"[{name}]")
+    return "\n".join(lines) + "\n"
+
+
+def _field_rows_top(f) -> list[str]:
+    desc = getattr(f.type, "extra_json_schema", None) or {}
+    return [f"| `{f.name}` | {_shown_default(f.default)} | {desc['description']} |"]
+
