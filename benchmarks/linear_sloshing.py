@@ -209,9 +209,6 @@ def free_wave(spacing: float = 0.01, amplitude: float = 0.005, periods: float = 
     return r
 
 
-_MOTION_EXTRA: dict = {}
-
-
 def sway(spacing: float = 0.01, amplitude: float = 0.01, period_ratio: float = 2.2, ramp_periods: float = 1.0,
          window_periods: float = 2.0, z: float = 0.5 * DEPTH, device: str = "cpu", dt_max: float = 1e-3) -> dict:
     """Sway x = r(t) A sin(s t), T = period_ratio T_1, r a C2 ramp over ramp_periods forcing periods;
@@ -232,7 +229,7 @@ def sway(spacing: float = 0.01, amplitude: float = 0.01, period_ratio: float = 2
     ramp = ramp_periods * period
     end, out = ramp + window_periods * period, period / 40
     d = base_case(spacing, end, out, dt_max)
-    d["motion"] = {"kind": "sine", "amplitude": amplitude, "period": period, "ramp": ramp, **_MOTION_EXTRA}
+    d["motion"] = {"kind": "sine", "amplitude": amplitude, "period": period, "ramp": ramp}
     d["probes"] = [{"name": "p_left", "kind": "pressure", "position": [0.0, z]},
                    {"name": "p_right", "kind": "pressure", "position": [L_TANK, z]},
                    {"name": "eta_mid", "kind": "wave_gauge", "x": L_TANK / 2}]

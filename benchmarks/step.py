@@ -101,7 +101,7 @@ def measure(case_name: str, size: int, device, steps: int, warmup: int, stage_st
         "case": case_name, "spacing_m": dx, "overrides": list(overrides),
         "particles": {"fluid": m.n_fluid, "wall": m.n_wall, "dummy": m.n_dummy, "total": m.n},
         "pressure_solver": cs.pressure, "tolerance": cs.tolerance, "max_iterations": cs.max_iterations,
-        "wall_pressure": cs.wall_pressure, "wall_iterations": so.wall_iterations, "graph": bool(getattr(so, "use_graph", False)),
+        "wall_iterations": so.wall_iterations, "graph": bool(getattr(so, "use_graph", False)),
         "hash_grid": list(grid) if grid else list(getattr(so, "grid_dims", (128, 128))), "build_s": build_s, "status": "completed",
     }
     try:

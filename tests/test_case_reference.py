@@ -74,6 +74,6 @@ def test_every_field_has_units_and_meaning():
     from warpsph.config import reference_table
 
     table = reference_table()
-    for key in ("[time] end", "[solver] wall_pressure", '[[probes]] kind = "force"', "[[baffles]] thickness",
+    for key in ("[time] end", "[solver] clamp_pressure", '[[probes]] kind = "force"', "[[baffles]] thickness",
                 "[[fluid]] min", "[initial_surface] seeding"):
         assert f"`{key}`" in table, key

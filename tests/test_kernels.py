@@ -62,15 +62,13 @@ def test_gradient_of_linear_field(wp, correction):
     def grad(x: wp.array(dtype=wp.vec2), p: wp.array(dtype=float), kind: wp.array(dtype=wp.int32),
              row_type: wp.array(dtype=wp.int32), dummy_wall: wp.array(dtype=wp.int32),
              corr: wp.array(dtype=wp.mat22), nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32),
-             wall_gradient: wp.array(dtype=wp.vec2), params: SPHParams, out: wp.array(dtype=wp.vec2)):
+             params: SPHParams, out: wp.array(dtype=wp.vec2)):
         i = wp.tid()
-        out[i] = pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, wall_gradient, params)
+        out[i] = pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
 
     out = wp.zeros(m.n_fluid, dtype=wp.vec2, device="cpu")
-    # mirrored walls carry the field's own gradient (the Neumann condition it satisfies)
-    wall_gradient = wp.array(np.tile(m.density * g_true, (m.n_wall, 1)).astype(np.float32), dtype=wp.vec2, device="cpu")
     wp.launch(grad, dim=m.n_fluid, inputs=[s.x, s.p, m.kind, so.row_type, m.dummy_wall, so.corr, so.nbr,
-                                           so.nbr_count, wall_gradient, m.params, out], device="cpu")
+                                           so.nbr_count, m.params, out], device="cpu")
     err = np.linalg.norm(out.numpy() - g_true, axis=1) / np.linalg.norm(g_true)
     fs = so.free_surface_flags() != 0
     if correction:

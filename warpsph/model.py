@@ -90,7 +90,6 @@ class Model:
         prm.shift_eps = s.shifting * {0: 1.0, 1: self.h * self.h, 2: self.h}[prm.shift_fickian]
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
-        prm.wall_mirror = 1 if s.wall_pressure == "mirror" else 0
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
         prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0

@@ -7,7 +7,7 @@ wall particle (Eq. 18); walls above the surface count as air (p = 0).
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -51,49 +51,6 @@ def extrapolate_wall_pressure(
     if den > 0.0:
         value = num / den
     p[i] = value
-
-
-@wp.kernel
-def wall_pressure_gradient(
-    x: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    corr: wp.array(dtype=wp.mat22),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    wall_normal: wp.array(dtype=wp.vec2),
-    wall_force: wp.array(dtype=wp.vec2),
-    params: SPHParams,
-    # outputs
-    wall_gradient: wp.array(dtype=wp.vec2),
-):
-    """G_w [Pa/m], the pressure gradient the fluid mirrors its pressure by at wall particle w (launch
-    over n_wall): normal to the wall the Neumann condition, rho (g - a).n (paper Eq. 17); along it the
-    corrected gradient of the pressures the particles carry now (the fluid's last solve, the walls
-    extrapolated from it), so that a pressure that varies along the wall (the fluid's dynamic part)
-    is mirrored as it is. A wall above the surface (air) takes rho (g - a)."""
-    k = wp.tid()
-    w = params.n_fluid + k
-    f = params.rho * wall_force[0]
-    if row_type[w] != ROW_UNKNOWN:
-        wall_gradient[k] = f
-        return
-    x_w = x[w]
-    p_w = p[w]
-    b_w = corr[w]
-    g = wp.vec2(0.0, 0.0)
-    for q in range(nbr_count[w]):
-        j = neighbor(nbr, w, q, params)
-        if is_air(j, kind, row_type, dummy_wall, params):
-            continue
-        x_wj = x_w - x[j]
-        r = wp.length(x_wj)
-        if r < params.h:
-            g += (params.vol * (p[j] - p_w)) * (b_w * kernel_grad_w(x_wj, r, params.h, params.w0))
-    n = wall_normal[k]
-    wall_gradient[k] = g - wp.dot(g, n) * n + wp.dot(f, n) * n
 
 
 @wp.kernel

@@ -36,7 +36,6 @@ class SPHParams:
     shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 2: -A h |u_i| dt sum_j V_j grad_w_ij (Skillen et al. 2013), 0: the paper's Eq. 13-14
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
-    wall_mirror: int  # 1: a wall or dummy neighbour j carries p_i - rho (g - a).x_ij in fluid i's sums (Neumann), 0: its own p
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
     density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
@@ -98,28 +97,6 @@ def neighbor(nbr: wp.array(dtype=wp.int32), i: int, k: int, params: SPHParams):
     """Index of the k-th listed neighbour of particle i."""
     return nbr[neighbor_slot(i, k, params)]
 
-
-
-@wp.func
-def wall_of(j: int, dummy_wall: wp.array(dtype=wp.int32), params: SPHParams):
-    """The wall particle of boundary particle j (a wall: itself; a dummy: its wall), as an index
-    into the wall arrays (0 <= k < n_wall)."""
-    if j >= params.n_rows:
-        return dummy_wall[j - params.n_rows] - params.n_fluid
-    return j - params.n_fluid
-
-
-@wp.func
-def neighbour_pressure(p_i: float, p_j: float, j: int, x_ij: wp.vec2, kind: wp.array(dtype=wp.int32),
-                       dummy_wall: wp.array(dtype=wp.int32), wall_gradient: wp.array(dtype=wp.vec2),
-                       params: SPHParams):
-    """The pressure [Pa] fluid particle i sees at neighbour j: p_j, or for a wall or dummy j with
-    ``wall_mirror`` the mirror of p_i across the wall, p_i + G.(x_j - x_i), with G the wall's pressure
-    gradient (``boundary.wall_pressure_gradient``: the Neumann condition's rho (g - a).n normal to the
-    wall, the fluid's own gradient along it)."""
-    if params.wall_mirror != 0 and kind[j] != FLUID:
-        return p_i - wp.dot(wall_gradient[wall_of(j, dummy_wall, params)], x_ij)
-    return p_j
 
 
 @wp.func

@@ -3,7 +3,7 @@ impermeability: fluid-fluid collisions (optional) and the wall backstop."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor, neighbour_pressure
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 
@@ -19,11 +19,9 @@ def pressure_gradient(
     corr: wp.array(dtype=wp.mat22),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
-    wall_gradient: wp.array(dtype=wp.vec2),
     params: SPHParams,
 ):
-    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out; a
-    wall or dummy j with ``wall_mirror`` carries the mirror of p_i, common.neighbour_pressure)."""
+    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out)."""
     x_i = x[i]
     p_i = p[i]
     b_i = corr[i]
@@ -35,8 +33,7 @@ def pressure_gradient(
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            p_j = neighbour_pressure(p_i, p[j], j, x_ij, kind, dummy_wall, wall_gradient, params)
-            g += (params.vol * (p_j - p_i)) * (b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0))
+            g += (params.vol * (p[j] - p_i)) * (b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0))
     return g / params.rho
 
 
@@ -51,7 +48,6 @@ def correct_and_drift(
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     dt: wp.array(dtype=float),
-    wall_gradient: wp.array(dtype=wp.vec2),
     params: SPHParams,
     # outputs
     x: wp.array(dtype=wp.vec2),
@@ -63,7 +59,7 @@ def correct_and_drift(
     Writes the new position to x_new (neighbours still read x); the caller copies it back.
     """
     i = wp.tid()
-    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, wall_gradient, params)
+    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
     v[i] = v_new
     x_new[i] = x[i] + dt[0] * v_new
 

@@ -3,16 +3,10 @@
 Unknowns: the pressures of the inner fluid particles. Free-surface particles are Dirichlet, with the
 pressure half a spacing under the water's surface (``free_surface.surface_pressure``; p = 0 on the
 surface itself).
-Walls and dummies (``[solver] wall_pressure``): with ``"mirror"`` (the default) a wall or dummy
-neighbour j of fluid row i carries the mirror of p_i across the wall, ``p_i + G.(x_j - x_i)``, with G
-the wall's pressure gradient: the Neumann condition's ``rho (g - a).n`` normal to the wall (paper
-Eq. 17) and the fluid's own gradient along it, from the step before (``boundary.wall_pressure_gradient``).
-The pair's term is then known and the walls hold no unknowns: one solve a step reaches the whole
-tank (the wall's velocity enters through div V*, its acceleration through G). With ``"extrapolated"`` they carry known pressures set from the fluid by
-``boundary.extrapolate_wall_pressure`` (walls) and Eq. 18 (dummies), and the solver alternates a solve
-and that update ``wall_iterations`` times a step: each round carries the walls' information about one
-spacing into the fluid (docs/walls.md). Walls above the free surface count as air and are left out
-(``common.is_air``).
+Wall and dummy particles carry known pressures: the Neumann condition, set from the fluid by
+``boundary.extrapolate_wall_pressure`` (walls) and Eq. 18 (dummies); the solver alternates a solve and
+that update a few times a step (``[solver] wall_iterations``), so the walls follow the fluid within
+the step. Walls above the free surface count as air and are left out (``common.is_air``).
 
 For each fluid row i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
 ``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``.
@@ -34,7 +28,7 @@ Storage: ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slo
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor, wall_of, weight_slot
+from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor, weight_slot
 
 wp.set_module_options({"enable_backward": False})
 
@@ -64,7 +58,6 @@ def assemble_ppe(
     nbr_count: wp.array(dtype=wp.int32),
     dt: wp.array(dtype=float),
     wall_force: wp.array(dtype=wp.vec2),
-    wall_gradient: wp.array(dtype=wp.vec2),
     kernel_sum_ref: wp.array(dtype=float),
     params: SPHParams,
     # outputs
@@ -98,7 +91,6 @@ def assemble_ppe(
     div_old = float(0.0)
     vo_i = v_old[i]
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
-    mirror = float(0.0)  # sum over mirrored walls of a_ij G_j.x_ij [Pa/m^2]
     s_i = params.vol * kernel_w(0.0, params.h, params.w0)  # kernel sum (the density term)
     full = int(1)  # no free-surface particle or air in the support
     for k in range(n):
@@ -122,34 +114,24 @@ def assemble_ppe(
             e_ij = x_ij / r_ij
             a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
             c_i += a_ij * x_ij
-            if params.wall_mirror != 0 and kind[j] != FLUID:
-                # p_j = p_i - G_j.x_ij (common.neighbour_pressure): the pair's a_ij (p_i - p_j) =
-                # a_ij G_j.x_ij is known and goes to the right-hand side; no weight, no diagonal
-                mirror += a_ij * wp.dot(wall_gradient[wall_of(j, dummy_wall, params)], x_ij)
-                a_ij = 0.0
             d += a_ij
             if kind[j] == FLUID and row_type[j] == ROW_UNKNOWN:
                 w = a_ij
-            elif a_ij > 0.0:  # wall, dummy or free-surface particle: known, stored negative (add_known_pressures)
+            else:  # wall, dummy or free-surface particle: known, stored negative (add_known_pressures)
                 w = -a_ij
         weight[weight_slot(i, k, params)] = w
-    isolated = d <= 0.0  # no coupling to the fluid left (walls alone around it): p_i = 0, as at the surface
-    if isolated:
-        d = 1.0
     diag[i] = d
     div_v[i] = div
     # the divergence V^n still has (the projection is approximate) is removed at the rate
     # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt
     gamma = params.divergence_relaxation
-    rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0]) - mirror
+    rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0])
     # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
     # particles have spread (s_i below a full lattice's) the source draws them in, over the time
     # 1 / density_rate; rows whose support the surface cuts are left out (their s_i is low anyway).
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
-    if isolated:
-        rhs = 0.0
     rhs_base[i] = rhs
 
 

@@ -28,7 +28,6 @@ def compute_shift(
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     dt: wp.array(dtype=float),
-    wall_gradient: wp.array(dtype=wp.vec2),
     params: SPHParams,
     # outputs
     dr: wp.array(dtype=wp.vec2),
@@ -79,7 +78,7 @@ def compute_shift(
     if free_surface:
         dp[i] = 0.0
     else:
-        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, wall_gradient, params))
+        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params))
 
 
 @wp.kernel

@@ -79,11 +79,7 @@ class ISPHSolver:
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
         self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
         self.tank = wp.zeros(3, dtype=wp.vec2, device=d)  # displacement, velocity, acceleration at t + dt
-        self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)
-        # G_w [Pa/m] of each wall particle: what the fluid mirrors its pressure across the wall by
-        self.wall_gradient = wp.array(np.tile(np.float32(m.density) * np.array(m.gravity, dtype=np.float32),
-                                              (max(m.n_wall, 1), 1)), dtype=wp.vec2, device=d)
-        self.mirror = cs.wall_pressure == "mirror"  # walls' velocity in the solve frame [m/s]
+        self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
         self.moving = False  # set_tank() switches the motion stages on
         rects = np.array(model.baffle_rectangles, dtype=np.float32).reshape(-1, 4)
@@ -102,9 +98,7 @@ class ISPHSolver:
         self.clamp = cs.clamp_pressure
         self.v_collided = wp.zeros(nf if self.collide else 0, dtype=wp.vec2, device=d)
         self._views = None
-        # with mirrored walls the walls hold no unknowns: one solve a step (their pressures, for the
-        # probes and outputs, are extrapolated after it); extrapolated walls alternate with the solve
-        self.wall_iterations = 1 if cs.wall_pressure == "mirror" else cs.wall_iterations
+        self.wall_iterations = cs.wall_iterations
         self.wall_iteration_tolerance = cs.wall_iteration_tolerance or None  # the solves before the last
         self.pressure_iterations = 0
         self.pressure_converged = True
@@ -173,12 +167,6 @@ class ISPHSolver:
         self._launch(
             geometry.compute_correction, m.n, [s.x, m.kind, self.row_type, m.dummy_wall, *nl, m.params], [self.corr]
         )
-        if self.mirror:
-            self._launch(
-                boundary.wall_pressure_gradient, m.n_wall,
-                [s.x, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, *nl, m.wall_normal, self.wall_force, m.params],
-                [self.wall_gradient],
-            )
 
     def shift_particles(self, s: State):
         m = self.model
@@ -186,7 +174,7 @@ class ISPHSolver:
             shifting.compute_shift,
             m.n_fluid,
             [s.x, s.v, s.p, m.kind, m.dummy_wall, self.corr, self.row_type, self.nbr, self.nbr_count, self.dt,
-             self.wall_gradient, m.params],
+             m.params],
             [self.dr, self.dv, self.dp],
         )
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
@@ -252,7 +240,7 @@ class ISPHSolver:
             ppe.assemble_ppe,
             m.n_fluid,
             [s.x, self.v_star, s.v, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
-             self.dt, self.wall_force, self.wall_gradient, self.kernel_sum_ref, m.params],
+             self.dt, self.wall_force, self.kernel_sum_ref, m.params],
             [sy.weight, sy.diag, sy.rhs_base, sy.div_v],
         )
         self.add_known_pressures(s)
@@ -268,8 +256,7 @@ class ISPHSolver:
         self._launch(
             correction.correct_and_drift,
             m.n_fluid,
-            [s.p, m.kind, self.row_type, m.dummy_wall, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt,
-             self.wall_gradient, m.params],
+            [s.p, m.kind, self.row_type, m.dummy_wall, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
             [s.x, s.v, self.x_new],
         )
         if self.collide:
