@@ -54,7 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="particle spacings [m] to run every case at (default 0.01; two show convergence)")
     st.add_argument("--end", type=float, default=None, metavar="SECONDS", help="simulated end time (default: the cases')")
     st.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    st.add_argument("--jobs", type=int, default=1, help="runs at a time (worker processes)")
+    st.add_argument("--jobs", type=int, default=1, help="runs at a time (local Dask worker processes)")
+    st.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="submit the runs to a running Dask scheduler (tcp://host:8786) instead of local workers")
     st.add_argument("--runs", default=os.path.join("runs", "study"), help="where the runs go (default runs/study)")
     st.add_argument("--out", default="docs", help="where the figures and table go (default docs)")
     st.add_argument("--window-start", type=float, default=5.0, metavar="PERIODS",
@@ -176,7 +178,7 @@ def _study(args) -> int:
         if args.device == "cuda":
             _device("cuda")
         run_study(args.cases_dir, args.runs, args.spacing, args.end, args.device, args.jobs, args.overrides,
-                  log=lambda m: print(m, file=sys.stderr, flush=True))
+                  log=lambda m: print(m, file=sys.stderr, flush=True), scheduler=args.scheduler)
     rep = write_report(args.runs, args.out, window_start=args.window_start * PERIOD)
     print(rep["table"])
     for f in rep["files"]:

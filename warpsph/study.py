@@ -1,15 +1,20 @@
 """``warpsph study CASES_DIR``: run a folder of cases (the paper's baffle study) at one or more particle
-spacings, in parallel worker processes, then write its figures and table (``study_report``).
+spacings on a Dask cluster, then write its figures and table (``study_report``).
 
-Each run is ``warpsph run CASE --out RUNS/<spacing>/<case> --quiet`` in a subprocess, so a run that a
-guard stops (exit 3) is a result of the study, not its end. A run already completed in RUNS (its
-summary.json says so, for the same spacing and end time) is not run again: ``--report-only`` re-plots
-from the runs alone. Nothing here imports Warp: the workers do.
+Each case is one Dask task whose result is its record; the task runs
+``warpsph run CASE --out RUNS/<spacing>/<case> --quiet`` in a subprocess, so a run that a guard stops
+(exit 3) is a result of the study, not its end, and the run's own files (summary.json) are written as
+it finishes. A run already completed in RUNS (its summary.json says so, for the same spacing and end
+time) is not run again: an interrupted study resumes where it stopped, and ``--report-only``
+re-plots from the runs alone. The cluster: a ``LocalCluster`` of ``jobs`` single-threaded worker
+processes by default, or a running one (``--scheduler ADDRESS``: ``dask scheduler`` and ``dask worker``
+started by hand, or by dask-jobqueue on a batch system). A worker that dies takes only its case with
+it: Dask gives the task to another worker (the run's subprocess dies with its worker). Nothing here
+imports Warp: the runs do.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as futures
 import glob
 import json
 import os
@@ -17,6 +22,7 @@ import subprocess
 import sys
 import time
 
+from . import sweeps
 from .config import CaseError, load_case, tomllib
 
 
@@ -46,7 +52,7 @@ def _done(out: str, end: float) -> bool:
 
 
 def run_one(case_file: str, out: str, dx: float, end: float | None, device: str, extra: list[str]) -> dict:
-    """Run one case in a subprocess; returns {case, spacing, out, code, wall_s}."""
+    """Run one case in a subprocess; returns its record {case, spacing, out, code, wall_s, worker}."""
     sets = [f"particles.spacing={dx}"] + ([f"time.end={end}"] if end else []) + list(extra)
     cmd = [sys.executable, "-m", "warpsph", "run", case_file, "--out", out, "--quiet", "--device", device]
     for s in sets:
@@ -54,14 +60,16 @@ def run_one(case_file: str, out: str, dx: float, end: float | None, device: str,
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     with open(os.path.join(out, "run.log"), "w") as log:
-        code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+        code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT,
+                               preexec_fn=sweeps.child_setup())
     return {"case": os.path.basename(case_file)[:-5], "spacing": dx, "out": out, "code": code,
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t0, "worker": f"{os.uname().nodename}:{os.getpid()}"}
 
 
 def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float | None, device: str,
-              jobs: int, extra: list[str], log=print) -> list[dict]:
-    """Run every case at every spacing (``jobs`` at a time); skip those already completed."""
+              jobs: int, extra: list[str], log=print, scheduler: str | None = None) -> list[dict]:
+    """Run every case at every spacing as Dask tasks (``jobs`` local workers, or the cluster at
+    ``scheduler``); skip those already completed; return the records of the runs made."""
     files = discover(cases_dir)
     for f in files:  # bad input stops the study before anything runs
         load_case(f, [f"particles.spacing={dx}" for dx in spacings[:1]] + ([f"time.end={end}"] if end else []) + extra)
@@ -73,13 +81,24 @@ def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float |
             if _done(out, t_end):
                 log(f"warpsph study: {out} already done")
                 continue
-            todo.append((f, out, dx))
+            todo.append((os.path.abspath(f), os.path.abspath(out), dx))
+    if not todo:
+        return []
+    from distributed import as_completed
+
+    os.makedirs(runs_dir, exist_ok=True)
+    client, cluster = sweeps.client(jobs, scheduler, log, "warpsph study")
     results = []
-    with futures.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        pending = {pool.submit(run_one, f, out, dx, end, device, extra): out for f, out, dx in todo}
-        for fut in futures.as_completed(pending):
+    try:
+        tasks = [client.submit(run_one, f, out, dx, end, device, list(extra), pure=False, key=f"warpsph-run-{out}")
+                 for f, out, dx in todo]
+        for fut in as_completed(tasks):
             r = fut.result()
             results.append(r)
+            with open(os.path.join(runs_dir, "study_records.jsonl"), "a") as rec:  # as each finishes
+                rec.write(json.dumps(r) + "\n")
             what = {0: "completed", 3: "unstable (guard stop)"}.get(r["code"], f"failed (exit {r['code']})")
             log(f"warpsph study: {r['out']}: {what} in {r['wall_s']:.0f} s")
+    finally:
+        sweeps.close(client, cluster)
     return results

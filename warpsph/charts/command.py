@@ -29,7 +29,10 @@ def add_chart_parser(sub) -> None:
         p = kinds.add_parser(name, help=text, description=text)
         p.add_argument("--device", default=None,
                        help="cpu, cuda, or a list (accuracy: cuda,cpu); default cuda if present")
-        p.add_argument("--jobs", type=int, default=1, help="runs at a time, each its own process (default 1)")
+        p.add_argument("--jobs", type=int, default=1, help="runs at a time: local Dask workers, each one run at a "
+                                                             "time in its own process (default 1)")
+        p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on a running Dask scheduler (tcp://host:8786) instead of local workers")
         p.add_argument("--quick", action="store_true", help="the small matrix (minutes on a CPU)")
         p.add_argument("--out", default="docs", help="folder of the chart and the markdown page (default docs)")
         p.add_argument("--records", default=None, help="folder of the JSON records (default <out>/<name>_records)")
@@ -137,7 +140,7 @@ def run_chart(args) -> int:
                            "overrides": args.overrides, "argv": _argv()})
         records = pool.run_matrix(specs, records_dir, work, study.measure, jobs=args.jobs,
                                   time_limit=args.time_limit, force=args.force, checkpoints=name == "stability",
-                                  remeasure=args.remeasure,
+                                  remeasure=args.remeasure, scheduler=args.scheduler,
                                   log=lambda m: print(m, file=sys.stderr, flush=True))
         if not records:
             print("warpsph chart: no run has finished yet; nothing to draw", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""Run a matrix of cases, each as ``warpsph run`` in its own process, N at a time; one JSON record each.
+"""Run a matrix of cases, each as ``warpsph run`` in its own process, as tasks of a Dask cluster
+(``warpsph.sweeps``: N local workers, or a running scheduler); one JSON record each.
 
 A run is the command line a user would type (``warpsph run CASE --device D --out DIR --set ...``),
 so that a run stopped by a guard is a result (exit 3, diagnosis in summary.json), a crash is a
@@ -18,12 +19,10 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
-from .. import __version__
+from .. import __version__, sweeps
 from ..io.outputs import write_json_atomic
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -88,7 +87,7 @@ def _run_process(args, timeout: float | None) -> tuple[int | None, str]:
     it 60 s later if it is still there. Returns (exit code or None when killed, stderr)."""
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "warpsph", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=sweeps.child_setup())
     try:
         _, err = proc.communicate(timeout=timeout)
         return proc.returncode, err
@@ -200,12 +199,21 @@ def load_records(folder: str) -> list[dict]:
     return out
 
 
+def _run_task(spec: Spec, work_dir: str, deadline: float | None, jobs: int, interval: float, fresh: bool):
+    """One spec in a Dask worker: its record (no metrics yet), or None when the time limit left no room."""
+    left = None if deadline is None else deadline - time.time()
+    if left is not None and left < 5:
+        return None
+    return run_one(spec, work_dir, left, jobs, interval, fresh=fresh)
+
+
 def run_matrix(specs: list[Spec], records_dir: str, work_dir: str, measure, jobs: int = 1,
                time_limit: float | None = None, force: bool = False, checkpoints: bool = False,
-               remeasure: bool = False, log=print) -> list[dict]:
-    """Run the specs without a record in records_dir, ``jobs`` at a time, and write a record for each:
-    run_one's fields plus ``metrics`` = measure(spec, record). The smallest run of each device goes
-    first and alone (Warp compiles and caches its kernels once), then the others longest first.
+               remeasure: bool = False, log=print, scheduler: str | None = None) -> list[dict]:
+    """Run the specs without a record in records_dir and write a record for each: run_one's fields plus
+    ``metrics`` = measure(spec, record), measured here as each run finishes. The smallest run of each
+    device goes first and alone, here (Warp compiles and caches its kernels once), then the others,
+    longest first, as tasks of a Dask cluster (``jobs`` local workers, or the one at ``scheduler``).
 
     ``time_limit`` [s]: the study stops by then; runs still going are stopped (with ``checkpoints``,
     at a checkpoint they resume from next time), runs not started are left, and neither gets a
@@ -221,49 +229,47 @@ def run_matrix(specs: list[Spec], records_dir: str, work_dir: str, measure, jobs
                 write_json_atomic(path, rec)
     if len(todo) < len(specs):
         log(f"{len(specs) - len(todo)} of {len(specs)} runs already have a record in {records_dir} (kept)")
-    t_start = time.perf_counter()
-    stop = threading.Event()  # Ctrl-C: start nothing more
+    deadline = None if time_limit is None else time.time() + time_limit
 
-    def one(spec):
-        if stop.is_set():
-            return spec, None
-        left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
-        if left is not None and left < 5:
-            return spec, None
-        interval = spec.end / 10 if checkpoints and spec.end else 0.0
-        rec = run_one(spec, work_dir, left, jobs, interval, fresh=force)
-        if rec["status"] == "timeout":
-            return spec, rec
-        _measure(spec, rec, measure)
-        write_json_atomic(os.path.join(records_dir, spec.file_name), rec)
-        return spec, rec
+    def interval(spec):
+        return spec.end / 10 if checkpoints and spec.end else 0.0
 
-    def report(spec, rec, k):
+    def finish(spec, rec, k):
         n = f"[{k}/{len(todo)}] {spec.id}"
         if rec is None:
             log(f"{n}: not started; run the same command again to go on")
-        elif rec["status"] == "timeout":
+            return
+        if rec["status"] == "timeout":
             log(f"{n}: stopped at the time limit after {rec['process_time_s']:.0f} s, no record; run the same "
                 "command again to " + ("resume it" if checkpoints else "run it again"))
-        else:
-            t = f" ({rec['guard']} at t = {rec['t_fail']:g} s)" if rec["t_fail"] is not None else ""
-            log(f"{n}: {rec['status']}{t}, {rec['process_time_s']:.1f} s")
+            return
+        _measure(spec, rec, measure)
+        write_json_atomic(os.path.join(records_dir, spec.file_name), rec)
+        t = f" ({rec['guard']} at t = {rec['t_fail']:g} s)" if rec["t_fail"] is not None else ""
+        log(f"{n}: {rec['status']}{t}, {rec['process_time_s']:.1f} s")
 
     if todo:
         todo.sort(key=lambda s: s.cost)
         first = [next(s for s in todo if s.device == d) for d in dict.fromkeys(s.device for s in todo)]
         rest = sorted((s for s in todo if s not in first), key=lambda s: -s.cost)
         for k, spec in enumerate(first, start=1):  # alone: Warp builds its kernel cache once per device
-            report(*one(spec), k)
-        with ThreadPoolExecutor(max_workers=max(1, jobs)) as ex:
-            futures = [ex.submit(one, s) for s in rest]
+            finish(spec, _run_task(spec, work_dir, deadline, jobs, interval(spec), force), k)
+        if rest:
+            from distributed import as_completed
+
+            client, cluster = sweeps.client(jobs, scheduler, log, "warpsph chart")
             try:
-                for k, fut in enumerate(as_completed(futures), start=len(first) + 1):
-                    report(*fut.result(), k)
-            except KeyboardInterrupt:
-                stop.set()
-                log("interrupted: the runs in flight checkpoint and stop; run the same command again to go on")
-                raise
+                futures = {client.submit(_run_task, s, work_dir, deadline, jobs, interval(s), force, pure=False,
+                                         key=f"warpsph-chart-{s.file_name}"): s for s in rest}
+                try:
+                    for k, fut in enumerate(as_completed(futures), start=len(first) + 1):
+                        finish(futures[fut], fut.result(), k)
+                except KeyboardInterrupt:
+                    client.cancel(list(futures))
+                    log("interrupted: the runs in flight are stopped; run the same command again to go on")
+                    raise
+            finally:
+                sweeps.close(client, cluster)
     wanted = {s.file_name for s in specs}
     return [r for r in load_records(records_dir) if _file_name(r["id"]) in wanted]
 
