@@ -1,7 +1,7 @@
 """SPlisHSPlasH (DFSPH, IISPH) on the Koshizuka & Oka dam break, headless through pysplishsplash, in
 the record format of our own runs.
 
-    python -m benchmarks.peers.splishsplash [--method dfsph iisph] [--ratio 40] [--end 0.3]
+    python -m benchmarks.peers.splishsplash [--method dfsph iisph] [--ratio 10 20 40] [--end 0.25] [--ours]
         [--threads 2] [--max-error 0.1] [--out benchmarks/results/peer_dam_break_cpu.json]
 
 The problem is ours (cases/dam_break.toml): a column a = 0.146 m wide and 2a high at the left wall of a
@@ -185,8 +185,8 @@ def main(argv=None) -> int:
         return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--method", nargs="+", default=["dfsph", "iisph"], choices=sorted(METHODS))
-    ap.add_argument("--ratio", type=int, default=40, help="a / dx (cases/dam_break.toml: 40)")
-    ap.add_argument("--end", type=float, default=0.3, help="simulated time [s] (cases/dam_break.toml: 0.3)")
+    ap.add_argument("--ratio", type=int, nargs="+", default=[40], help="a / dx, one or more (cases/dam_break.toml: 40)")
+    ap.add_argument("--end", type=float, default=0.25, help="simulated time [s] (the accuracy chart's 0.25: T = 2.9)")
     ap.add_argument("--max-error", type=float, default=0.1, help="density error of the pressure solve [%%]")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--boundary", default="particles", choices=sorted(BOUNDARIES),
@@ -194,9 +194,11 @@ def main(argv=None) -> int:
     ap.add_argument("--ours", action="store_true", help="run cases/dam_break.toml beside them (same spacing, end)")
     ap.add_argument("--out", default=None, help="JSON record (default: print only)")
     a = ap.parse_args(argv)
-    runs = [run(m, a.ratio, a.end, a.max_error, a.threads, a.boundary) for m in a.method]
-    if a.ours:
-        runs.append(run_ours(a.ratio, a.end))
+    runs = []
+    for ratio in a.ratio:
+        runs += [run(m, ratio, a.end, a.max_error, a.threads, a.boundary) for m in a.method]
+        if a.ours:
+            runs.append(run_ours(ratio, a.end))
     record = {"benchmark": "benchmarks.peers.splishsplash", "date": time.strftime("%Y-%m-%d %H:%M:%S"),
               "host": platform.node(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
               "runs": runs}
@@ -205,7 +207,7 @@ def main(argv=None) -> int:
             print(f"{r['method']}: {r['status']}\n{r.get('stderr_tail', '')}", file=sys.stderr)
             continue
         e = r["ko_front_error"]["mean_abs"]
-        print(f"{r['peer']} {r['version']} {r['method']}: {r['particles']['fluid']} fluid, {r['steps']} steps, "
+        print(f"{r['peer']} {r['version']} {r['method']} a/{r['ratio']}: {r['particles']['fluid']} fluid, {r['steps']} steps, "
               f"{r['wall_s']:.2f} s wall for {r['end_s']:g} s "
               + (f"({r['threads']} threads); " if "threads" in r else "(Warp's CPU backend: a kernel on one core); ")
               + (f"front error against K&O {100 * e:.1f} %" if math.isfinite(e) else "front error: run too short"))

@@ -9,6 +9,7 @@ when the same command is given again: runs with a record are not run again.
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import subprocess
@@ -39,6 +40,9 @@ def add_chart_parser(sub) -> None:
         p.add_argument("--work", default=None, help="folder of the run folders (default runs/chart_<name>)")
         p.add_argument("--from-records", metavar="DIR", default=None, help="no runs: chart and page from DIR's records")
         p.add_argument("--cases", default=None, help="only these cases (comma-separated)")
+        if name == "accuracy":
+            p.add_argument("--peers", default=None, metavar="FILE",
+                           help="a record of benchmarks/peers (other solvers on the same problems) to draw beside ours")
         if name == "stability":
             p.add_argument("--variants", default=None, help="only these variants, by column name (comma-separated)")
         p.add_argument("--only", default=None, help="only runs whose id contains one of these (comma-separated)")
@@ -152,8 +156,9 @@ def run_chart(args) -> int:
     again += f"` (runs), or from the records: `warpsph chart {name} --from-records {records_dir} --out {out}"
     label = _title(name, quick, records)
     if name == "accuracy":
-        plots.accuracy_chart(records, png, label)
-        text = tables.accuracy_page(records, png, again, quick, notes)
+        peers = _peers(args.peers)
+        plots.accuracy_chart(records, png, label, peers=peers)
+        text = tables.accuracy_page(records, png, again, quick, notes) + tables.peers_section(peers, args.peers)
     else:
         plots.stability_map(records, layout, png, label)
         text = tables.stability_page(records, layout, png, again, quick)
@@ -161,6 +166,18 @@ def run_chart(args) -> int:
         f.write(text)
     print(f"wrote {png} and {md} ({len(records)} runs)", file=sys.stderr)
     return 0
+
+
+def _peers(path: str | None) -> list[dict]:
+    """The other solvers' runs of a benchmarks/peers record (ours left out: the chart has them)."""
+    if not path:
+        return []
+    try:
+        with open(path) as f:
+            runs = json.load(f)["runs"]
+    except (OSError, ValueError, KeyError) as err:
+        raise CaseError(f"--peers = {path}: not a peers record ({err})") from None
+    return [r for r in runs if r.get("peer") != "warpsph"]
 
 
 def _argv() -> list[str]:

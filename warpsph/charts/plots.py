@@ -27,7 +27,10 @@ def _pyplot():
     return plt
 
 
-def accuracy_chart(records: list[dict], path: str, title: str = "") -> None:
+def accuracy_chart(records: list[dict], path: str, title: str = "", peers=()) -> None:
+    """Error against wall time per case; ``peers``: runs of other solvers on the same problems
+    (benchmarks/peers records: ``case``, ``peer``, ``method``, ``wall_s``, ``ko_front_error``), drawn as
+    diamonds on their case's panel."""
     plt = _pyplot()
     names = [n for n in accuracy.CASES if any(r["case_name"] == n for r in records)]
     ans = accuracy.answers(records)
@@ -58,6 +61,14 @@ def accuracy_chart(records: list[dict], path: str, title: str = "") -> None:
             placed.append(at)
             ax.annotate(accuracy.label(r, len(devices) > 1), (t, e), textcoords="offset points",
                         xytext=(6, 3 - 9 * near), fontsize=6.5)
+        for pr in (q for q in peers if q.get("case") == name and q.get("status") == "completed"):
+            e = (pr.get("ko_front_error") or {}).get("mean_abs")
+            if e is None or not math.isfinite(e):
+                continue
+            ax.scatter([pr["wall_s"]], [e], marker="D", s=46, zorder=5, facecolors="#7b3294", edgecolors="k")
+            size = f" a/{pr['ratio']}" if pr.get("ratio") else ""
+            ax.annotate(f"{pr['peer']} {pr['method']}{size}", (pr["wall_s"], e), textcoords="offset points",
+                        xytext=(6, -9), fontsize=6.5, color="#7b3294")
         front = [by_id[i] for i in ans.get(name, {}).get("front", [])]
         if front:
             ft = [r["wall_time_s"] for r in front]
@@ -90,6 +101,8 @@ def accuracy_chart(records: list[dict], path: str, title: str = "") -> None:
                 plt.Line2D([], [], color="k", ls="--", label="Pareto front")]
     if len(devices) > 1:
         handles.append(plt.Line2D([], [], marker="o", ls="", mfc="none", mec="0.3", label=f"open: {devices[1:]}"))
+    if peers:
+        handles.append(plt.Line2D([], [], marker="D", ls="", mfc="#7b3294", mec="k", label="peer (another solver)"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=7.5, frameon=False)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.11, 1, 0.95))

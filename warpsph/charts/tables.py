@@ -174,3 +174,21 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
             if ref in by_id:
                 out.append(f"- {case}, {col}: `{by_id[ref]['repeat']}`")
     return "\n".join(out) + "\n"
+
+
+def peers_section(peers: list[dict], source: str | None) -> str:
+    """The other solvers' runs drawn on the chart (the diamonds), as a table ("" without any)."""
+    if not peers:
+        return ""
+    lines = ["", f"## Peers (diamonds; record `{source}`)", "",
+             "| solver | case | spacing | fluid particles | threads | wall time [s] | steps | error |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in peers:
+        if r.get("status") != "completed":
+            lines.append(f"| {r.get('peer')} {r.get('method')} | | | | | {r.get('status')} | | |")
+            continue
+        e = (r.get("ko_front_error") or {}).get("mean_abs", float("nan"))
+        lines.append(f"| {r['peer']} {r.get('version', '')} {r['method']} | {r['case']} | a/{r['ratio']} | "
+                     f"{r['particles']['fluid']} | {r.get('threads', '')} | {r['wall_s']:.3g} | {r['steps']} | "
+                     f"{100 * e:.1f} % |")
+    return "\n".join(lines) + "\n"
