@@ -108,3 +108,15 @@ def test_a_killed_worker_costs_only_its_case(tmp_path):
     assert all(str(victim) not in r["worker"] for r in res)  # none finished on the dead worker
     assert any(killed_task.endswith(r["out"]) for r in res)  # its case was run again elsewhere
     assert _summaries(runs) == {f"case{k}": "completed" for k in range(3)}
+
+
+def test_one_worker_per_gpu_each_pinned(tmp_path):
+    """The several-GPU path with two CPU workers standing in for two GPUs: each worker sees its own
+    CUDA_VISIBLE_DEVICES, the cases spread over both, and each record names the card it ran on."""
+    cases = _cases(tmp_path / "cases", n=4, end=0.5)
+    res = run_study(str(cases), str(tmp_path / "runs"), [0.01], None, "cpu", 1, [], log=lambda m: None,
+                    gpus=["0", "1"])
+    assert all(r["code"] == 0 for r in res)
+    cards = {r["cuda_visible_devices"] for r in res}
+    assert cards <= {"0", "1"} and len(res) == 4
+    assert cards == {"0", "1"}, "both workers ran cases"

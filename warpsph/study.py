@@ -6,8 +6,9 @@ Each case is one Dask task whose result is its record; the task runs
 (exit 3) is a result of the study, not its end, and the run's own files (summary.json) are written as
 it finishes. A run already completed in RUNS (its summary.json says so, for the same spacing and end
 time) is not run again: an interrupted study resumes where it stopped, and ``--report-only``
-re-plots from the runs alone. The cluster: a ``LocalCluster`` of ``jobs`` single-threaded worker
-processes by default, or a running one (``--scheduler ADDRESS``: ``dask scheduler`` and ``dask worker``
+re-plots from the runs alone. The cluster: on CUDA with several GPUs, one worker per GPU pinned to
+it by CUDA_VISIBLE_DEVICES (each record names it); else a ``LocalCluster`` of ``jobs`` single-threaded
+worker processes, or a running one (``--scheduler ADDRESS``: ``dask scheduler`` and ``dask worker``
 started by hand, or by dask-jobqueue on a batch system). A worker that dies takes only its case with
 it: Dask gives the task to another worker (the run's subprocess dies with its worker). Nothing here
 imports Warp: the runs do.
@@ -63,13 +64,16 @@ def run_one(case_file: str, out: str, dx: float, end: float | None, device: str,
         code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT,
                                preexec_fn=sweeps.child_setup())
     return {"case": os.path.basename(case_file)[:-5], "spacing": dx, "out": out, "code": code,
-            "wall_s": time.perf_counter() - t0, "worker": f"{os.uname().nodename}:{os.getpid()}"}
+            "wall_s": time.perf_counter() - t0, "worker": f"{os.uname().nodename}:{os.getpid()}",
+            "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES")}
 
 
 def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float | None, device: str,
-              jobs: int, extra: list[str], log=print, scheduler: str | None = None) -> list[dict]:
-    """Run every case at every spacing as Dask tasks (``jobs`` local workers, or the cluster at
-    ``scheduler``); skip those already completed; return the records of the runs made."""
+              jobs: int, extra: list[str], log=print, scheduler: str | None = None,
+              gpus: list[str] | None = None) -> list[dict]:
+    """Run every case at every spacing as Dask tasks: on the cluster at ``scheduler``; on CUDA with
+    several GPUs (``gpus``, default ``sweeps.visible_gpus()``) one local worker per GPU, pinned to it;
+    else ``jobs`` local workers. Skip those already completed; return the records of the runs made."""
     files = discover(cases_dir)
     for f in files:  # bad input stops the study before anything runs
         load_case(f, [f"particles.spacing={dx}" for dx in spacings[:1]] + ([f"time.end={end}"] if end else []) + extra)
@@ -87,7 +91,9 @@ def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float |
     from distributed import as_completed
 
     os.makedirs(runs_dir, exist_ok=True)
-    client, cluster = sweeps.client(jobs, scheduler, log, "warpsph study")
+    if gpus is None and device == "cuda" and not scheduler:
+        gpus = sweeps.visible_gpus()
+    client, cluster = sweeps.client(jobs, scheduler, log, "warpsph study", gpus=gpus)
     results = []
     try:
         tasks = [client.submit(run_one, f, out, dx, end, device, list(extra), pure=False, key=f"warpsph-run-{out}")

@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import os
+import shutil
 import signal
+import subprocess
 import sys
 
 
@@ -28,15 +31,48 @@ def child_setup():
     return die_with_parent if sys.platform.startswith("linux") else None
 
 
-def client(jobs: int, scheduler: str | None, log, what: str = "warpsph"):
-    """A Dask client of the scheduler at ``scheduler``, or of a new LocalCluster of ``jobs`` worker
-    processes of one thread each; returns (client, cluster or None). The dashboard's address is logged."""
+def visible_gpus() -> list[str]:
+    """The CUDA devices this process may use, as CUDA_VISIBLE_DEVICES entries: that variable's list
+    when it is set, else one per GPU ``nvidia-smi -L`` lists; [] without either."""
+    env = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if env is not None:
+        return [g for g in (x.strip() for x in env.split(",")) if g and g != "-1"]
+    smi = shutil.which("nvidia-smi")
+    if not smi:
+        return []
+    try:
+        out = subprocess.run([smi, "-L"], capture_output=True, text=True, timeout=20).stdout
+    except (OSError, subprocess.SubprocessError):
+        return []
+    return [str(k) for k, line in enumerate(out.splitlines()) if line.startswith("GPU ")]
+
+
+def gpu_cluster(gpus: list[str]):
+    """A local cluster of one single-threaded worker per GPU, each pinned to its card by
+    CUDA_VISIBLE_DEVICES (its runs see that card alone, as cuda:0)."""
+    from distributed import Nanny, Scheduler, SpecCluster
+
+    workers = {f"gpu-{g}": {"cls": Nanny, "options": {"nthreads": 1, "env": {"CUDA_VISIBLE_DEVICES": g},
+                                                      "silence_logs": logging.ERROR}} for g in gpus}
+    scheduler = {"cls": Scheduler, "options": {"dashboard_address": ":0"}}
+    return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.ERROR)
+
+
+def client(jobs: int, scheduler: str | None, log, what: str = "warpsph", gpus: list[str] | None = None):
+    """A Dask client of the scheduler at ``scheduler``; or of a local cluster of one worker per GPU in
+    ``gpus`` (more than one: ``gpu_cluster``); or of a LocalCluster of ``jobs`` worker processes of one
+    thread each. Returns (client, cluster or None); the dashboard's address is logged."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         c = Client(scheduler)
         log(f"{what}: Dask scheduler {scheduler}, dashboard {c.dashboard_link}")
         return c, None
+    if gpus and len(gpus) > 1:
+        cluster = gpu_cluster(gpus)
+        c = Client(cluster)
+        log(f"{what}: one Dask worker per GPU ({', '.join(gpus)}), dashboard {c.dashboard_link}")
+        return c, cluster
     cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
                            dashboard_address=":0", silence_logs=logging.ERROR)
     c = Client(cluster)
