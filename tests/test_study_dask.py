@@ -120,3 +120,22 @@ def test_one_worker_per_gpu_each_pinned(tmp_path):
     cards = {r["cuda_visible_devices"] for r in res}
     assert cards <= {"0", "1"} and len(res) == 4
     assert cards == {"0", "1"}, "both workers ran cases"
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
+    """--scheduler where nobody answers: exit 2 and one line naming the option and the address."""
+    import socket
+    import subprocess
+    import sys
+
+    cases = _cases(tmp_path / "cases", n=1)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free again once closed: nothing listens there
+    addr = f"tcp://127.0.0.1:{port}"
+    r = subprocess.run([sys.executable, "-m", "warpsph", "study", str(cases), "--device", "cpu", "--scheduler", addr,
+                        "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "report")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = [x for x in r.stderr.splitlines() if x.startswith("warpsph:")]
+    assert lines and f"--scheduler = {addr}" in lines[-1] and "Traceback" not in r.stderr, r.stderr

@@ -15,6 +15,7 @@ import os
 import sys
 import tempfile
 
+from .sweeps import SchedulerUnreachable
 from .config import CaseError, load_case
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
@@ -162,6 +163,9 @@ def main(argv=None) -> int:
                   checkpoint_interval=args.checkpoint_interval, resume=bool(args.resume), hook=hook)
         return hook.serve(run) if hook else run.execute()
     except CaseError as err:
+        print(f"warpsph: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SchedulerUnreachable as err:  # a --scheduler nobody answers at: bad input too, one line
         print(f"warpsph: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

@@ -18,6 +18,13 @@ import subprocess
 import sys
 
 
+CONNECT_TIMEOUT = 10  # [s] to reach a scheduler given by --scheduler
+
+
+class SchedulerUnreachable(Exception):
+    """--scheduler names an address where no Dask scheduler answers; str() is one line naming it."""
+
+
 def die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
     """Linux: the calling process gets SIGKILL when its parent dies (prctl PR_SET_PDEATHSIG)."""
     try:
@@ -65,7 +72,11 @@ def client(jobs: int, scheduler: str | None, log, what: str = "warpsph", gpus: l
     from distributed import Client, LocalCluster
 
     if scheduler:
-        c = Client(scheduler)
+        try:
+            c = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise SchedulerUnreachable(f"--scheduler = {scheduler}: no Dask scheduler answers there "
+                                       f"({type(err).__name__}: {' '.join(str(err).split())[:120]})") from None
         log(f"{what}: Dask scheduler {scheduler}, dashboard {c.dashboard_link}")
         return c, None
     if gpus and len(gpus) > 1:
