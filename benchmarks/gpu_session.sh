@@ -5,7 +5,10 @@
 #   makes .devnew/ (HEAD's warpsph, cases, benchmarks), .devbase/ (BEFORE_COMMIT, default 2990824:
 #   row-major lists, one atomic a row, a 128 x 128 hash grid) and .devcap/ (CAPTURE_COMMIT, default
 #   6d73d9d: the step with host reads), all excluded from git; each gets HEAD's benchmarks, so all
-#   are timed by the same script. Needs .devwarp/ and .devdeps/ (msgspec) as in ../shared/device/README.md.
+#   are timed by the same script. Needs .devwarp/ as in ../shared/device/README.md and .devdeps/: the
+#   dependencies the GPU host lacks, unpacked from their wheels for its Python (3.12): msgspec, tomli-w,
+#   distributed and what it needs (`pip download --python-version 3.12 --only-binary=:all: --platform
+#   manylinux2014_x86_64 msgspec tomli-w distributed -d W`, then unzip each wheel into .devdeps; 23 MB).
 # There: the staging calls of that README (keep.sh of a, keep.sh of b), then with carry
 #   [".devwarp/c", ".devdeps", ".devnew", ".devbase", ".devcap", ".devviewer/site"]
 #   source .devwarp/c/install.sh && export PYTHONPATH=$PWD/.devdeps:$PYTHONPATH && bash .devnew/benchmarks/gpu_session.sh run
@@ -16,6 +19,10 @@
 # `last` (about 5 minutes): the 1M step and the 5 mm run alone.
 # `first` (about 7 minutes): the headline figures alone (HEAD at 10k, 100k, 1M and 4M, the 5 mm run
 # against real time, the dam break), for a lease with little device time left.
+# `study` (about 4 minutes): the seven-case baffle study at 10 mm, 20 periods, one case at a time
+# (study_log.txt, study.tgz: the runs' summaries and probes, study_records.jsonl).
+# `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
+# rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
 set -u
 mode=${1:-run}
@@ -80,6 +87,19 @@ elif [ "$mode" = all ]; then
      --set particles.spacing=0.0066 --out "$O/sloshing_10k_cuda.json") > "$O/compare_log.txt" 2>&1
   echo "rc=$?" >> "$O/compare_log.txt"
   viewer 130
+elif [ "$mode" = study ]; then
+  start=$(date +%s)
+  (cd "$R/.devnew" && timeout "${STUDY_S:-300}" python3 -m warpsph study cases/paper --device "$DEV" --jobs 1 \
+     --spacing 0.01 --runs /tmp/study_runs --out /tmp/study_runs/report \
+     --set output.snapshot_interval=8.53632 --set output.walls=false) > "$O/study_log.txt" 2>&1
+  echo "study jobs=1 rc=$? wall $(( $(date +%s) - start )) s" >> "$O/study_log.txt"
+  for p in $(pgrep -f "m warpsph run cases"); do kill "$p"; done  # runs a cut study left (never the caller)
+  sleep 1; tar czf "$O/study.tgz" --exclude=snapshots -C /tmp study_runs
+elif [ "$mode" = 4m ]; then
+  b step_sloshing_4M_ramp .devnew 70 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
+    --set motion.ramp=1.404 --label "4M, smooth start"
+  b step_sloshing_4M_walls10 .devnew 100 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
+    --set solver.wall_iterations=10 --label "4M, impulsive start, ten wall rounds"
 elif [ "$mode" = more ]; then
   run5mm 100
   viewer 150
