@@ -93,7 +93,7 @@ elif [ "$mode" = study ]; then
      --spacing 0.01 --runs /tmp/study_runs --out /tmp/study_runs/report \
      --set output.snapshot_interval=8.53632 --set output.walls=false) > "$O/study_log.txt" 2>&1
   echo "study jobs=1 rc=$? wall $(( $(date +%s) - start )) s" >> "$O/study_log.txt"
-  for p in $(pgrep -f "m warpsph run cases"); do kill "$p"; done  # runs a cut study left (never the caller)
+  for p in $(pgrep -f "m warpsph run .*cases/paper/"); do kill "$p"; done  # runs a cut study left (never the caller)
   sleep 1; tar czf "$O/study.tgz" --exclude=snapshots -C /tmp study_runs
 elif [ "$mode" = 4m ]; then
   b step_sloshing_4M_ramp .devnew 70 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \

@@ -18,7 +18,7 @@ timeout "$LIM" python3 -m warpsph study cases/paper --device cuda --jobs "${JOBS
   --runs /tmp/study_runs --out /tmp/study_runs/report \
   --set output.snapshot_interval=8.53632 --set output.walls=false > "$O/study_log.txt" 2>&1
 echo "study rc=$?" >> "$O/study_log.txt"
-for p in $(pgrep -f "m warpsph run cases"); do kill "$p"; done  # runs a cut study left (never the caller)
+for p in $(pgrep -f "m warpsph run .*cases/paper/"); do kill "$p"; done  # runs a cut study left (never the caller)
 tar czf "$O/study.tgz" -C /tmp study_runs
 PYTHONPATH=$PWD/.devviewer/site:$PYTHONPATH timeout 150 python3 -m benchmarks.viewer_cost --device cuda \
   --client websocket --steps 400 --repeat 3 --out "$O/viewer_cost_cuda.json" > "$O/viewer_log.txt" 2>&1
