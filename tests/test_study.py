@@ -87,3 +87,33 @@ def test_reduction_against_no_baffle(tmp_path):
     assert recs["vertical_D050"]["reduction"] == pytest.approx(0.9, abs=1e-3)
     md = table_markdown(list(recs.values()))
     assert "90 %" in md and "more than 85 %" in md
+
+
+def _wall_fluctuation(name: str, dx: float = 0.03) -> float:
+    """The paper's case ``name`` run for two periods at dx (its smooth start over the first): the
+    wall probe's fluctuation amplitude over the second period [Pa] (the study's measure)."""
+    from warpsph.runner import Simulation
+
+    case = load_case(os.path.join(PAPER, f"{name}.toml"),
+                     [f"particles.spacing={dx}", "output.snapshots=false", f"time.end={2 * PERIOD}"])
+    sim = Simulation(case, "cpu")
+    t, p = [], []
+    for t_out in np.arange(PERIOD / 100, 2 * PERIOD + 1e-9, PERIOD / 100):
+        sim.advance(float(t_out))
+        t.append(sim.state.t)
+        p.append(sim.probe_values()["p_wall"])
+    assert np.isfinite(p).all()
+    return fluctuation_amplitude(np.array(t), np.array(p), window_start=PERIOD)["amplitude"]
+
+
+def test_baffles_damp_the_wall_pressure_in_real_runs(wp):
+    """Real runs of the study's cases at 30 mm (440-480 fluid particles), two periods: the vertical
+    baffle of D/L = 0.5 takes at least half the wall probe's fluctuation off (measured: 412 -> 91 Pa,
+    -78 %), more than the D/L = 0.25 one does (387 Pa, -6 %: it acts over more periods, the paper's
+    40 % is at 20)."""
+    none = _wall_fluctuation("no_baffle")
+    tall = _wall_fluctuation("vertical_D050")
+    short = _wall_fluctuation("vertical_D025")
+    assert none > 200.0  # the tank sloshes near resonance
+    assert tall < 0.5 * none, (tall, none)
+    assert tall < short <= 1.05 * none, (tall, short, none)
