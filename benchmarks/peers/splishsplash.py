@@ -1,8 +1,8 @@
-"""SPlisHSPlasH (DFSPH, IISPH) on the Koshizuka & Oka dam break, headless through pysplishsplash, in
-the record format of our own runs.
+"""SPlisHSPlasH (DFSPH, IISPH) on the Koshizuka & Oka dam break and the still tank, headless through
+pysplishsplash, in the record format of our own runs.
 
     python -m benchmarks.peers.splishsplash [--method dfsph iisph] [--ratio 10 20 40] [--end 0.25] [--ours]
-        [--threads 2] [--max-error 0.1] [--out benchmarks/results/peer_dam_break_cpu.json]
+        [--threads 2] [--max-error 0.1] [--problem dam_break|still_tank] [--out FILE.json]
 
 The problem is ours (cases/dam_break.toml): a column a = 0.146 m wide and 2a high at the left wall of a
 tank 4a long, open above; particle spacing a / ratio (our dx; SPlisHSPlasH's particle radius is half
@@ -13,6 +13,11 @@ the largest x of the fluid plus dx/2, as our front probe reads it, sampled every
 against Koshizuka & Oka is the accuracy chart's (warpsph.charts.metrics.ko_front_error). Wall time
 is the simulation's loop (``SimulatorBase.run``), set-up aside; the sampling's own cost (a Python
 loop over the particles every 5 ms) is timed apart and taken off.
+
+The still tank (``--problem still_tank``) is cases/still_tank.toml's (0.8 m x 0.4 m, 0.3 m of water,
+dx = 12.5 mm, 2 s): the largest speed over the last second and the change of the fluid's mean height,
+sampled every 50 ms. The swayed tank is not driven yet (SPlisHSPlasH moves a wall as an animated body
+through a script: to do).
 
 Install: ``pip install -e ".[peers]"``. Where the system's libGLX (Chromium's, say) meets the wheel's
 own GL dispatch library, importing pysplishsplash segfaults; the driver then runs each peer in a
@@ -48,9 +53,14 @@ def _data_dir() -> str:
 BOUNDARIES = {"particles": 0, "volume-maps": 2}  # Akinci et al. 2012; Bender et al. 2019
 
 
-def scene(method: str, ratio: int, end: float, max_error: float, boundary: str = "particles") -> dict:
-    """The dam break as a SPlisHSPlasH scene (JSON)."""
-    dx = A / ratio
+STILL = {"length": 0.8, "height": 0.4, "depth": 0.3, "dx": 0.0125}  # cases/still_tank.toml
+
+
+def scene(method: str, ratio: int, end: float, max_error: float, boundary: str = "particles",
+          problem: str = "dam_break") -> dict:
+    """The dam break (spacing a / ratio) or the still tank (cases/still_tank.toml's: 0.8 m x 0.4 m,
+    0.3 m of water, dx = 12.5 mm) as a SPlisHSPlasH scene (JSON)."""
+    dx = A / ratio if problem == "dam_break" else STILL["dx"]
     solver = {"minIterations": 2, "maxIterations": 100, "maxError": max_error}
     conf = {"pause": False, "sim2D": True, "particleRadius": dx / 2, "simulationMethod": METHODS[method],
             "gravitation": [0, -G, 0], "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 0.005,
@@ -60,13 +70,17 @@ def scene(method: str, ratio: int, end: float, max_error: float, boundary: str =
     else:
         conf["IISPH"] = solver
     res = int(min(200, max(30, 1.5 * ratio)))
+    if problem == "dam_break":  # tank 4a x 4a (open: the box's lid is far above the column), column a x 2a
+        L, H, W, D = 4 * A, 4 * A, A, 2 * A
+    else:
+        L, H, W, D = STILL["length"], STILL["height"], STILL["length"], STILL["depth"]
     return {
         "Configuration": conf,
         "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 1, "Standard viscosity": {"viscosity": 1e-6}}],
         "RigidBodies": [{"geometryFile": os.path.join(_data_dir(), "models", "UnitBox.obj"),
-                         "translation": [2 * A, 2 * A, 0], "scale": [4 * A, 4 * A, 1], "isDynamic": False,
+                         "translation": [L / 2, H / 2, 0], "scale": [L, H, 1], "isDynamic": False,
                          "isWall": True, "mapInvert": True, "mapThickness": 0.0, "mapResolution": [res, res, 20]}],
-        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, -1], "end": [A, 2 * A, 1],
+        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, -1], "end": [W, D, 1],
                          "translation": [0, 0, 0], "scale": [1, 1, 1]}],
     }
 
@@ -117,6 +131,84 @@ def _child(method: str, ratio: int, end: float, max_error: float, boundary: str)
     }
 
 
+def _child_still(method: str, end: float, max_error: float, boundary: str) -> dict:
+    """The still tank, in this process: how still it stays (max speed, the fluid's mean height)."""
+    import numpy as np
+    import pysplishsplash as sph
+
+    work = tempfile.mkdtemp(prefix="splishsplash_")
+    path = os.path.join(work, "scene.json")
+    with open(path, "w") as f:
+        json.dump(scene(method, 0, end, max_error, boundary, problem="still_tank"), f)
+    base = sph.Exec.SimulatorBase()
+    base.init(sceneFile=path, useGui=False, outputDir=os.path.join(work, "out"))
+    rec = {"t": [], "max_speed": [], "mean_y": [], "steps": 0, "particles": 0, "sample_s": 0.0}
+    nxt = [0.0]
+
+    def on_step():
+        sim, tm = sph.Simulation.getCurrent(), sph.TimeManager.getCurrent()
+        rec["steps"] += 1
+        t = tm.getTime()
+        if t + 1e-9 >= nxt[0]:
+            t0 = time.perf_counter()
+            fm = sim.getFluidModel(0)
+            n = fm.numActiveParticles()
+            rec["particles"] = n
+            v = np.array([fm.getVelocity(i)[:2] for i in range(n)])
+            y = np.array([fm.getPosition(i)[1] for i in range(n)])
+            rec["t"].append(float(t))
+            rec["max_speed"].append(float(np.linalg.norm(v, axis=1).max()))
+            rec["mean_y"].append(float(y.mean()))
+            nxt[0] += 0.05
+            rec["sample_s"] += time.perf_counter() - t0
+
+    base.setTimeStepCB(on_step)
+    t0 = time.perf_counter()
+    base.run()
+    wall = time.perf_counter() - t0 - rec["sample_s"]
+    return _still_record("SPlisHSPlasH", _version(), method.upper(), rec, wall, end, STILL["dx"])
+
+
+def _still_record(peer, version, method, rec, wall, end, dx) -> dict:
+    t = rec["t"]
+    last = [s for tt, s in zip(t, rec["max_speed"]) if tt >= end - 1.0]
+    return {
+        "peer": peer, "version": version, "method": method, "case": "still_tank", "spacing_m": dx, "end_s": end,
+        "particles": {"fluid": rec["particles"]}, "steps": rec["steps"], "wall_s": wall, "wall_s_per_sim_s": wall / end,
+        "t": t, "max_speed": rec["max_speed"], "mean_y": rec["mean_y"],
+        "max_speed_last_second": max(last) if last else float("nan"),
+        "mean_level_change": (rec["mean_y"][-1] - rec["mean_y"][0]) / rec["mean_y"][0] if rec["mean_y"] else float("nan"),
+    }
+
+
+def run_ours_still(end: float, device: str = "cpu") -> dict:
+    """cases/still_tank.toml to ``end`` through the Python API, sampled as the peer is."""
+    import numpy as np
+
+    from warpsph import __version__
+    from warpsph.config import load_case
+    from warpsph.runner import Simulation
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    case = load_case(os.path.join(root, "cases", "still_tank.toml"), ["output.snapshots=false", f"time.end={end!r}"])
+    sim = Simulation(case, device)
+    nf = sim.model.n_fluid
+    rec = {"t": [], "max_speed": [], "mean_y": [], "particles": nf}
+    wall = 0.0
+    for t in np.arange(0.0, end + 1e-9, 0.05):
+        t0 = time.perf_counter()
+        sim.advance(float(t))
+        wall += time.perf_counter() - t0
+        d = sim.particles()
+        rec["t"].append(sim.state.t)
+        rec["max_speed"].append(float(np.linalg.norm(d["v"][:nf], axis=1).max()))
+        rec["mean_y"].append(float(d["x"][:nf, 1].mean()))
+    rec["steps"] = sim.state.step
+    out = _still_record("warpsph", __version__, "ISPH (cases/still_tank.toml)", rec, wall, end, case.particles.spacing)
+    out.update({"status": "completed", "device": device})
+    return out
+
+
 def _version() -> str:
     try:
         from importlib.metadata import version
@@ -126,7 +218,8 @@ def _version() -> str:
         return ""
 
 
-def run(method: str, ratio: int, end: float, max_error: float, threads: int, boundary: str = "particles") -> dict:
+def run(method: str, ratio: int, end: float, max_error: float, threads: int, boundary: str = "particles",
+        problem: str = "dam_break") -> dict:
     """One run in a child process (the GL dispatch preloaded where the system has one); its record."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -134,7 +227,7 @@ def run(method: str, ratio: int, end: float, max_error: float, threads: int, bou
     if os.path.exists(SYSTEM_GLDISPATCH) and SYSTEM_GLDISPATCH not in env.get("LD_PRELOAD", ""):
         env["LD_PRELOAD"] = (SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
     cmd = [sys.executable, "-m", "benchmarks.peers.splishsplash", "--child", method, str(ratio), repr(end),
-           repr(max_error), boundary]
+           repr(max_error), boundary, problem]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=root)
     if p.returncode != 0:
@@ -180,8 +273,11 @@ def run_ours(ratio: int, end: float, device: str = "cpu") -> dict:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--child"]:
-        method, ratio, end, max_error, boundary = argv[1], int(argv[2]), float(argv[3]), float(argv[4]), argv[5]
-        print(json.dumps(_child(method, ratio, end, max_error, boundary)))
+        method, ratio, end, max_error, boundary, problem = argv[1], int(argv[2]), float(argv[3]), float(argv[4]), \
+            argv[5], argv[6]
+        child = _child(method, ratio, end, max_error, boundary) if problem == "dam_break" else \
+            _child_still(method, end, max_error, boundary)
+        print(json.dumps(child))
         return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--method", nargs="+", default=["dfsph", "iisph"], choices=sorted(METHODS))
@@ -191,10 +287,18 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--boundary", default="particles", choices=sorted(BOUNDARIES),
                     help="walls: boundary particles (Akinci et al. 2012) or volume maps (Bender et al. 2019)")
+    ap.add_argument("--problem", default="dam_break", choices=["dam_break", "still_tank"],
+                    help="the dam break (--ratio, --end) or the still tank (cases/still_tank.toml, --end 2)")
     ap.add_argument("--ours", action="store_true", help="run cases/dam_break.toml beside them (same spacing, end)")
     ap.add_argument("--out", default=None, help="JSON record (default: print only)")
     a = ap.parse_args(argv)
     runs = []
+    if a.problem == "still_tank":
+        end = a.end if a.end != 0.25 else 2.0
+        runs += [run(m, 0, end, a.max_error, a.threads, a.boundary, problem="still_tank") for m in a.method]
+        if a.ours:
+            runs.append(run_ours_still(end))
+        a.ratio = []
     for ratio in a.ratio:
         runs += [run(m, ratio, a.end, a.max_error, a.threads, a.boundary) for m in a.method]
         if a.ours:
@@ -205,6 +309,11 @@ def main(argv=None) -> int:
     for r in runs:
         if r.get("status") != "completed":
             print(f"{r['method']}: {r['status']}\n{r.get('stderr_tail', '')}", file=sys.stderr)
+            continue
+        if r["case"] == "still_tank":
+            print(f"{r['peer']} {r['version']} {r['method']} still tank: {r['particles']['fluid']} fluid, {r['steps']} steps, "
+                  f"{r['wall_s']:.2f} s wall for {r['end_s']:g} s; max speed over the last second "
+                  f"{r['max_speed_last_second']:.3g} m/s, mean level {100 * r['mean_level_change']:+.3f} %")
             continue
         e = r["ko_front_error"]["mean_abs"]
         print(f"{r['peer']} {r['version']} {r['method']} a/{r['ratio']}: {r['particles']['fluid']} fluid, {r['steps']} steps, "
