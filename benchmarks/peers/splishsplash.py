@@ -85,42 +85,54 @@ def scene(method: str, ratio: int, end: float, max_error: float, boundary: str =
     }
 
 
-def _child(method: str, ratio: int, end: float, max_error: float, boundary: str) -> dict:
-    """One run, in this process (pysplishsplash imported here)."""
-    import numpy as np
+def _simulate(scene_dict: dict, every: float, sample) -> dict:
+    """Run a scene to its end (``SimulatorBase.run``), calling sample(fluid_model, t, rec) every
+    ``every`` seconds of simulated time. Returns rec: steps, particles, wall_s (the loop, the
+    sampling's own time taken off), sample_s, and what sample added."""
     import pysplishsplash as sph
 
-    from warpsph.charts.metrics import ko_front_error
-
-    dx = A / ratio
     work = tempfile.mkdtemp(prefix="splishsplash_")
     path = os.path.join(work, "scene.json")
     with open(path, "w") as f:
-        json.dump(scene(method, ratio, end, max_error, boundary), f)
+        json.dump(scene_dict, f)
     base = sph.Exec.SimulatorBase()
     base.init(sceneFile=path, useGui=False, outputDir=os.path.join(work, "out"))
-    rec = {"t": [], "front": [], "steps": 0, "particles": 0, "sample_s": 0.0}
+    rec = {"steps": 0, "particles": 0, "sample_s": 0.0}
     nxt = [0.0]
 
     def on_step():
-        sim, tm = sph.Simulation.getCurrent(), sph.TimeManager.getCurrent()
         rec["steps"] += 1
-        t = tm.getTime()
+        t = sph.TimeManager.getCurrent().getTime()
         if t + 1e-9 >= nxt[0]:
             t0 = time.perf_counter()
-            fm = sim.getFluidModel(0)
-            n = fm.numActiveParticles()
-            rec["particles"] = n
-            x = max(fm.getPosition(i)[0] for i in range(n))
-            rec["t"].append(float(t))
-            rec["front"].append(float(x + dx / 2))
-            nxt[0] += 0.005
+            fm = sph.Simulation.getCurrent().getFluidModel(0)
+            rec["particles"] = fm.numActiveParticles()
+            sample(fm, float(t), rec)
+            nxt[0] += every
             rec["sample_s"] += time.perf_counter() - t0
 
     base.setTimeStepCB(on_step)
     t0 = time.perf_counter()
     base.run()  # the simulation is gone afterwards: everything is read in on_step
-    wall = time.perf_counter() - t0 - rec["sample_s"]
+    rec["wall_s"] = time.perf_counter() - t0 - rec["sample_s"]
+    return rec
+
+
+def _child(method: str, ratio: int, end: float, max_error: float, boundary: str) -> dict:
+    """The dam break, in this process (pysplishsplash imported here): the front every 5 ms."""
+    import numpy as np
+
+    from warpsph.charts.metrics import ko_front_error
+
+    dx = A / ratio
+
+    def front(fm, t, rec):
+        x = max(fm.getPosition(i)[0] for i in range(fm.numActiveParticles()))
+        rec.setdefault("t", []).append(t)
+        rec.setdefault("front", []).append(float(x + dx / 2))
+
+    rec = _simulate(scene(method, ratio, end, max_error, boundary), 0.005, front)
+    wall = rec["wall_s"]
     err = ko_front_error(np.array(rec["t"]), np.array(rec["front"]))
     return {
         "peer": "SPlisHSPlasH", "version": _version(), "method": method.upper(), "case": "dam_break",
@@ -134,39 +146,17 @@ def _child(method: str, ratio: int, end: float, max_error: float, boundary: str)
 def _child_still(method: str, end: float, max_error: float, boundary: str) -> dict:
     """The still tank, in this process: how still it stays (max speed, the fluid's mean height)."""
     import numpy as np
-    import pysplishsplash as sph
 
-    work = tempfile.mkdtemp(prefix="splishsplash_")
-    path = os.path.join(work, "scene.json")
-    with open(path, "w") as f:
-        json.dump(scene(method, 0, end, max_error, boundary, problem="still_tank"), f)
-    base = sph.Exec.SimulatorBase()
-    base.init(sceneFile=path, useGui=False, outputDir=os.path.join(work, "out"))
-    rec = {"t": [], "max_speed": [], "mean_y": [], "steps": 0, "particles": 0, "sample_s": 0.0}
-    nxt = [0.0]
+    def stillness(fm, t, rec):
+        n = fm.numActiveParticles()
+        v = np.array([fm.getVelocity(i)[:2] for i in range(n)])
+        y = np.array([fm.getPosition(i)[1] for i in range(n)])
+        rec.setdefault("t", []).append(t)
+        rec.setdefault("max_speed", []).append(float(np.linalg.norm(v, axis=1).max()))
+        rec.setdefault("mean_y", []).append(float(y.mean()))
 
-    def on_step():
-        sim, tm = sph.Simulation.getCurrent(), sph.TimeManager.getCurrent()
-        rec["steps"] += 1
-        t = tm.getTime()
-        if t + 1e-9 >= nxt[0]:
-            t0 = time.perf_counter()
-            fm = sim.getFluidModel(0)
-            n = fm.numActiveParticles()
-            rec["particles"] = n
-            v = np.array([fm.getVelocity(i)[:2] for i in range(n)])
-            y = np.array([fm.getPosition(i)[1] for i in range(n)])
-            rec["t"].append(float(t))
-            rec["max_speed"].append(float(np.linalg.norm(v, axis=1).max()))
-            rec["mean_y"].append(float(y.mean()))
-            nxt[0] += 0.05
-            rec["sample_s"] += time.perf_counter() - t0
-
-    base.setTimeStepCB(on_step)
-    t0 = time.perf_counter()
-    base.run()
-    wall = time.perf_counter() - t0 - rec["sample_s"]
-    return _still_record("SPlisHSPlasH", _version(), method.upper(), rec, wall, end, STILL["dx"])
+    rec = _simulate(scene(method, 0, end, max_error, boundary, problem="still_tank"), 0.05, stillness)
+    return _still_record("SPlisHSPlasH", _version(), method.upper(), rec, rec["wall_s"], end, STILL["dx"])
 
 
 def _still_record(peer, version, method, rec, wall, end, dx) -> dict:
