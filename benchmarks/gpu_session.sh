@@ -56,7 +56,7 @@ run5mm() {  # the paper's tank at 5 mm (17,280 fluid particles) for 5 s against 
   echo "rc=$?" >> "$O/run5mm_log.txt"; cp /tmp/run5mm/summary.json "$O/run5mm_summary.json" 2>/dev/null; }
 viewer() {  # the viewer's cost at 108,000 fluid particles with a websocket client
   (cd "$R/.devnew" && PYTHONPATH=$PWD:$R/.devviewer/site:${PYTHONPATH:-} timeout "$1" python3 -m benchmarks.viewer_cost \
-     --device "$DEV" --client websocket --steps 400 --repeat 2 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
+     --device "$DEV" --client websocket --steps 4000 --repeat 3 --work /tmp/vc --out "$O/viewer_cost_cuda.json") > "$O/viewer_log.txt" 2>&1
   echo "rc=$?" >> "$O/viewer_log.txt"; }
 if [ "$mode" = run ]; then
   b step_sloshing_after .devnew 170 --sizes $S3 --check-graph --label "after: slot-major lists, block sums, grid sized to the tank"

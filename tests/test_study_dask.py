@@ -12,6 +12,7 @@ import pytest
 
 from warpsph.config import CaseError
 from warpsph.study import run_study
+from warpsph.study_report import collect
 
 TINY = """name = "{name}"
 [time]
@@ -61,6 +62,8 @@ def test_sweep_records_resume_and_guard_stop(tmp_path):
     recs = [json.loads(x) for x in (runs / "study_records.jsonl").read_text().splitlines()]
     assert sorted(r["case"] for r in recs) == ["case0", "case1", "falls"]
     assert _summaries(runs) == {"case0": "completed", "case1": "completed", "falls": "unstable"}
+    # the report reads the runs folder with the records file beside the spacing folders
+    assert sorted(r["case"] for r in collect(str(runs))) == ["case0", "case1", "falls"]
     # a second sweep finds every run done and runs nothing
     again = []
     assert run_study(str(cases), str(runs), [0.01], None, "cpu", 2, [], log=again.append) == []

@@ -96,7 +96,8 @@ def _summary(run_dir: str) -> dict:
 def collect(runs_dir: str, window_start: float = 5 * PERIOD) -> list[dict]:
     """One record per run found under runs_dir/<spacing>/<case>/: status, amplitude, reduction."""
     records = []
-    for tag in sorted(os.listdir(runs_dir)) if os.path.isdir(runs_dir) else []:
+    tags = sorted(os.listdir(runs_dir)) if os.path.isdir(runs_dir) else []
+    for tag in [t for t in tags if os.path.isdir(os.path.join(runs_dir, t))]:  # not study_records.jsonl
         base = None
         for case in sorted(os.listdir(os.path.join(runs_dir, tag)), key=lambda c: c != "no_baffle"):
             d = os.path.join(runs_dir, tag, case)
@@ -167,7 +168,7 @@ def _snapshot_near(run_dir: str, t_want: float):
             t = float(ds.get("timestep"))
             if best is None or abs(t - t_want) < abs(best[0] - t_want):
                 best = (t, ds.get("file"))
-    if best is None:
+    if best is None or not os.path.isfile(os.path.join(run_dir, best[1])):  # snapshots not kept
         return None
     pts, data = read_vtu(os.path.join(run_dir, best[1]))
     return best[0], pts[:, :2], data.get("pressure")
