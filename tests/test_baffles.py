@@ -1,5 +1,6 @@
 """Baffles: built of wall and dummy particles, no fluid inside, water at rest beside them stays at rest
-and hydrostatic; a baffle that does not fit the tank is an error naming it."""
+and hydrostatic; a thin plate (down to no thickness) holds two levels apart and no fluid goes through
+it; a baffle that does not fit the tank is an error naming it."""
 
 import math
 
@@ -14,7 +15,7 @@ RHO, G, H = 1000.0, 9.81, 0.3
 def test_layout_around_a_vertical_baffle(wp):
     from warpsph.builder import build_particles
 
-    case = make_case(baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15}])
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15, "thickness": 0.1}])
     ps = build_particles(case)
     dx = case.particles.spacing
     x = ps.x
@@ -23,7 +24,7 @@ def test_layout_around_a_vertical_baffle(wp):
     assert not inside.any()  # no fluid seeded in the solid
     solid = x[ps.n_fluid:]
     in_baffle = (np.abs(solid[:, 0] - 0.4) < 0.05) & (solid[:, 1] > 0) & (solid[:, 1] < 0.15)
-    assert in_baffle.sum() == 4 * 6  # four cells thick (the default, 4 dx = 0.1 m), six high (0.15 m)
+    assert in_baffle.sum() == 4 * 6  # four cells thick (4 dx = 0.1 m: no thin plate), six high (0.15 m)
     # every dummy's wall particle is a neighbour on the lattice
     d = x[ps.n_fluid + ps.n_wall:] - x[ps.dummy_wall]
     assert np.all(np.abs(d).max(axis=1) <= ps.dummy_rows * dx + 1e-9)
@@ -33,12 +34,13 @@ def test_layout_around_a_vertical_baffle(wp):
     assert np.allclose(ps.wall_normal[left], [-1.0, 0.0])
 
 
-def test_still_water_beside_baffles(wp):
+@pytest.mark.parametrize("t", [0.0, 0.1])  # thin plates (the default), four spacings
+def test_still_water_beside_baffles(wp, t):
     from warpsph.runner import Simulation
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
-                     baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15},
-                              {"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2}])
+                     baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15, "thickness": t},
+                              {"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": t}])
     sim = Simulation(case, "cpu")
     sim.advance(1.0)
     d = sim.particles()
@@ -60,7 +62,7 @@ def test_still_water_beside_baffles(wp):
 @pytest.mark.parametrize("baffle, key", [
     ({"kind": "vertical", "x": 0.4, "height": 0.5}, "baffles[0]"),
     ({"kind": "horizontal", "side": "left", "y": 0.2, "length": 0.9}, "baffles[0]"),
-    ({"kind": "vertical", "x": 0.4, "height": 0.1, "thickness": 0.01}, "baffles[0].thickness"),
+    ({"kind": "vertical", "x": 0.4, "height": 0.01}, "baffles[0]"),  # shorter than one spacing
 ])
 def test_baffle_that_does_not_fit(baffle, key):
     from warpsph.config import CaseError
@@ -92,22 +94,28 @@ def test_closed_tank_has_a_lid(wp):
     assert np.allclose(ps.wall_normal[row], [0.0, -1.0])
 
 
-def test_a_baffle_holds_two_levels_apart(wp):
-    """Still water 0.2 m deep left of a tall vertical baffle of the default thickness (4 dx), 0.1 m
-    right: each face carries its own side's hydrostatic pressure and the fluid stays at rest. Net
-    horizontal force on the baffle: rho g (h_l^2 - h_r^2) / 2 with h the depth asked for on each side
-    (p = 0 on the water's surface, as in the still tank); 2 %. (A two-row baffle let the far face's
-    pressure through: config.baffle_min_rows.)"""
+@pytest.mark.parametrize("rows", [0, 1, 4])  # a plate of no thickness, one spacing (thin plates), four
+def test_a_baffle_holds_two_levels_apart(wp, rows):
+    """Still water 0.2 m deep left of a tall vertical baffle, 0.1 m right: each face carries its own
+    side's hydrostatic pressure and the fluid stays at rest. Net horizontal force on the baffle:
+    rho g (h_l^2 - h_r^2) / 2 with h the depth asked for on each side (p = 0 on the water's surface,
+    as in the still tank); 2 %. A baffle thinner than four spacings is a thin plate, each side
+    seeing its own walls: with both sides' walls in sight the far face's pressure reaches through
+    (measured: the fluid crosses a plate of no thickness and the force falls from 147 to -102 N/m
+    in 0.2 s)."""
     from warpsph.runner import Simulation
 
     dx = 0.0125
+    x_b = 0.2 + (dx / 2 if rows % 2 else 0.0)  # an odd count of spacings: the centre on a cell's
     case = make_case(particles={"spacing": dx}, tank={"length": 0.4, "height": 0.35},
-                     fluid=[{"min": [0.0, 0.0], "max": [0.175, 0.2]}, {"min": [0.225, 0.0], "max": [0.4, 0.1]}],
-                     baffles=[{"kind": "vertical", "x": 0.2, "height": 0.3}],
+                     fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.2]}, {"min": [0.2, 0.0], "max": [0.4, 0.1]}],
+                     baffles=[{"kind": "vertical", "x": x_b, "height": 0.3, "thickness": rows * dx}],
                      probes=[{"name": "baffle", "kind": "force", "group": "baffle:0"}])
     sim = Simulation(case, "cpu")
+    assert len(sim.model.thin_plates) == (1 if rows < 4 else 0)
     x0 = sim.particles_init.x[: sim.model.n_fluid]
     left = x0[:, 0] < 0.2
+    assert left.sum() == 16 * 16 - (2 * 16 if rows == 4 else 0)  # the four-spacing one takes two columns
     y_l, y_r = 0.2, 0.1
     sim.advance(0.5)
     d = sim.particles()
@@ -119,8 +127,60 @@ def test_a_baffle_holds_two_levels_apart(wp):
     assert fx == pytest.approx(RHO * G * (y_l**2 - y_r**2) / 2, rel=0.02)
 
 
-def test_a_two_row_baffle_is_too_thin():
-    from warpsph.config import CaseError
+def test_thin_plate_layout(wp):
+    """A plate of no thickness takes no fluid cell and gives each side a full set of wall and dummy
+    particles (those of a four-spacing baffle whose face is the plate), tagged with its side; one of
+    one spacing takes one column of fluid cells."""
+    from warpsph.builder import build_particles
 
-    with pytest.raises(CaseError, match=r"baffles\[0\]\.thickness = 0\.05: .*thinner than 4 particle spacings"):
-        make_case(baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15, "thickness": 0.05}])
+    dx = 0.025
+    plain = build_particles(make_case())
+    for rows, lost in ((0, 0), (1, 6)):
+        case = make_case(baffles=[{"kind": "vertical", "x": 0.4 + (dx / 2 if rows else 0.0), "height": 0.15,
+                                   "thickness": rows * dx}])
+        ps = build_particles(case)
+        assert plain.n_fluid - ps.n_fluid == lost  # the plate's 0.15 m: 6 cells of the column
+        tags = ps.side_tag
+        for side in (0, 1):
+            mine = ps.x[tags == 1 + side]
+            assert len(mine) > 0
+            face = 0.4 if side == 0 else 0.4 + rows * dx  # walls on the face, dummies behind it
+            assert np.all(np.abs(mine[:, 0] - face) < 4 * dx)
+            assert np.all(mine[:, 1] < 0.15 + 3 * dx)  # past the free end as far as the support reaches
+        walls = ps.x[ps.n_fluid: ps.n_fluid + ps.n_wall]
+        wt = tags[ps.n_fluid: ps.n_fluid + ps.n_wall]
+        face0 = (wt == 1) & np.isclose(walls[:, 0], 0.4 + dx / 2) & (walls[:, 1] > 0) & (walls[:, 1] < 0.125)
+        assert face0.sum() == 5 and np.allclose(ps.wall_normal[face0], [-1.0, 0.0])
+        past = (wt > 0) & (walls[:, 1] > 0.15)  # the plate's shadow past its top: wet whatever the height
+        assert past.any() and np.all(ps.wall_wet[past] == 1) and not np.any(ps.wall_wet[(wt > 0) & ~past])
+        assert np.all(tags[ps.dummy_wall] == tags[ps.n_fluid + ps.n_wall:])  # a dummy's wall: its own set
+
+
+def test_no_fluid_through_a_thin_plate_in_a_sloshing_run(wp):
+    """The paper's tank at 30 mm with its vertical baffle of D/L = 0.5 as a plate of no thickness,
+    swayed near resonance for two periods: no particle's step takes it through the plate (the
+    backstop's count of steps that end past the plate's mid-line), and the fluid stays on its side
+    of the plate unless it went over the top (checked each 0.1 s)."""
+    import os
+
+    from warpsph.config import load_case
+    from warpsph.runner import Simulation
+
+    here = os.path.dirname(__file__)
+    case = load_case(os.path.join(here, "..", "cases", "paper", "vertical_D050.toml"),
+                     overrides=["particles.spacing=0.03", "time.end=2.808"])
+    assert case.baffles[0].thickness == 0.0
+    sim = Simulation(case, "cpu")
+    nf = sim.model.n_fluid
+    side = sim.particles_init.x[:nf, 0] < 0.6
+    over = np.zeros(nf, dtype=bool)
+    t = 0.0
+    while t < 2.808 - 1e-9:
+        t = min(2.808, t + 0.1)
+        sim.advance(t)
+        x = sim.particles()["x"][:nf]
+        off = float(sim.solver.tank_offset.numpy()[0][0])
+        over |= x[:, 1] > 0.3
+        crossed = ((x[:, 0] - off < 0.6) != side) & ~over
+        assert not crossed.any(), (t, int(crossed.sum()))
+    assert int(sim.solver.wall_contacts.numpy()[2]) == 0

@@ -18,15 +18,18 @@ from conftest import make_case
 RHO, G, H, L, DX = 1000.0, 9.81, 0.3, 0.8, 0.025
 
 
-def test_wall_faces_tile_the_wetted_outline():
+@pytest.mark.parametrize("t", [0.0, DX, 4 * DX])  # thin plates (no thickness, one spacing), four spacings
+def test_wall_faces_tile_the_wetted_outline(t):
+    """Each wetted face once: a thin plate's two sides have their own walls, and only the plate's
+    own faces carry area (half its end face from each side)."""
     from warpsph.builder import BAFFLE0, TANK_BOTTOM, TANK_LEFT, TANK_LID, TANK_RIGHT, build_particles
 
+    x = 0.4 + (DX / 2 if round(t / DX) % 2 else 0.0)
     case = make_case(tank={"length": L, "height": 0.4, "closed": True},
-                     baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15}])
+                     baffles=[{"kind": "vertical", "x": x, "height": 0.15, "thickness": t}])
     ps = build_particles(case)
     face, group = ps.wall_face, ps.wall_group
     length = {g: np.abs(face[group == g]).sum() for g in (TANK_LEFT, TANK_RIGHT, TANK_BOTTOM, TANK_LID, BAFFLE0)}
-    t = 4 * DX  # the baffle's default thickness (config.baffle_min_rows)
     assert length[TANK_LEFT] == pytest.approx(0.4) and length[TANK_RIGHT] == pytest.approx(0.4)
     assert length[TANK_BOTTOM] == pytest.approx(L - t) and length[TANK_LID] == pytest.approx(L)
     assert length[BAFFLE0] == pytest.approx(2 * 0.15 + t)
@@ -66,20 +69,22 @@ def test_hydrostatic_forces_on_the_tank(wp):
     assert f["tank"][1] == pytest.approx(-RHO * G * sim.model.n_fluid * DX**2, rel=0.01)  # the weight
 
 
-def test_vertical_baffle_in_still_water(wp):
+@pytest.mark.parametrize("t", [0.0, DX, 4 * DX])
+def test_vertical_baffle_in_still_water(wp, t):
     """Equal depths both sides: no net horizontal force. On top of it (y = D), rho g (H - D) t."""
     from warpsph.runner import Simulation
 
-    D, t = 0.15, 4 * DX  # the default thickness (config.baffle_min_rows)
+    D = 0.15
     case = make_case(time={"end": 1.0, "output_interval": 0.5},
-                     baffles=[{"kind": "vertical", "x": 0.4, "height": D}],
+                     baffles=[{"kind": "vertical", "x": 0.4 + (DX / 2 if round(t / DX) % 2 else 0.0), "height": D,
+                               "thickness": t}],
                      probes=[{"name": "baffle", "kind": "force", "group": "baffle:0"}])
     sim = Simulation(case, "cpu")
     sim.advance(1.0)
     fx, fy = _forces(sim)["baffle"]
     face = RHO * G * (H * D - D**2 / 2)  # one face's push, 331 N/m
     assert abs(fx) <= 0.01 * face
-    assert fy == pytest.approx(-RHO * G * (H - D) * t, rel=0.01)
+    assert fy == pytest.approx(-RHO * G * (H - D) * t, rel=0.01, abs=1e-3)
 
 
 def test_force_columns_in_the_run_outputs(wp, tmp_path):

@@ -104,7 +104,7 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     from warpsph.model import Model
     from warpsph.builder import build_particles
 
-    case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2}])
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2, "thickness": 0.1}])
     model = Model(case, build_particles(case), "cpu")
     dx, L = model.dx, model.tank_length
     bx0, _, bx1, by1 = model.baffle_rectangles[0]
@@ -155,3 +155,37 @@ def test_density_term_targets_each_particles_own_start(wp):
     crest = (x[:, 0] < 0.05) & (x[:, 1] > 0.05) & (x[:, 1] < 0.12)  # columns stretched by up to 5 %
     trough = (x[:, 0] > 0.35) & (x[:, 1] > 0.05) & (x[:, 1] < 0.12)  # squeezed
     assert ref[crest].mean() < s0 * 0.98 and ref[trough].mean() > s0 * 1.02
+
+
+def test_thin_plate_backstop_keeps_each_side(wp):
+    """A plate of no thickness: the face to stay off is the one on the side the particle came from.
+    A step that ends past the plate is put back on its own side and counted as through a wall; one
+    that ends beside it nearer than dx/4 is put back; one above the plate's top may pass over."""
+    from warpsph.builder import build_particles
+    from warpsph.kernels import correction
+    from warpsph.model import Model
+
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2}])
+    model = Model(case, build_particles(case), "cpu")
+    dx = model.dx
+    assert len(model.thin_plates) == 1 and model.baffle_rectangles[0][0] == model.baffle_rectangles[0][2] == 0.5
+    old = np.array([[0.5 - 0.3 * dx, 0.1], [0.5 + 0.3 * dx, 0.1], [0.5 - 0.4 * dx, 0.1], [0.5 - 0.3 * dx, 0.25],
+                    [0.3, 0.1]], dtype=np.float32)
+    new = np.array([[0.5 + 0.2 * dx, 0.1], [0.5 - 0.1 * dx, 0.1], [0.5 - 0.2 * dx, 0.1], [0.5 + 0.3 * dx, 0.25],
+                    [0.31, 0.1]], dtype=np.float32)
+    n = len(old)
+    dev = "cpu"
+    x_new = wp.array(new, dtype=wp.vec2, device=dev)
+    v = wp.array(np.tile([1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device=dev)
+    contacts = wp.zeros(3, dtype=wp.int32, device=dev)
+    wp.launch(correction.keep_off_thin_plates, dim=n,
+              inputs=[wp.array(old, dtype=wp.vec2, device=dev), wp.zeros(n, dtype=wp.int32, device=dev),
+                      wp.zeros(1, dtype=wp.vec2, device=dev), wp.zeros(1, dtype=wp.vec2, device=dev),
+                      model.thin_plate_array, model.params],
+              outputs=[x_new, v, contacts], device=dev)
+    x, c = x_new.numpy(), contacts.numpy()
+    assert x[0, 0] == pytest.approx(0.5 - 0.25 * dx) and x[1, 0] == pytest.approx(0.5 + 0.25 * dx)  # own sides
+    assert x[2, 0] == pytest.approx(0.5 - 0.25 * dx)  # nearer than dx/4 on its side: put back
+    assert x[3, 0] == pytest.approx(0.5 + 0.3 * dx) and x[4, 0] == pytest.approx(0.31)  # over the top; free
+    assert list(c) == [3, 3, 2], c  # put back: three; through: the two that crossed the mid-line
+    assert v.numpy()[0, 0] == 0.0 and v.numpy()[4, 0] == 1.0

@@ -36,6 +36,9 @@ class ParticleSet:
     depth [m] pointing into the fluid (dx n on a flat wall, 0 at a convex corner), shape (n_wall, 2);
     wall_group: the wall group of each wall particle (TANK_LEFT.. TANK_LID, or BAFFLE0 + b for
     baffle b), shape (n_wall,).
+    side_tag: 0, or 1 + 2 k + s for the wall and dummy particles of side s of thin plate k (see
+    thin_plates), shape (n,); thin: the thin plates (ThinPlate), in the order k; wall_wet: 1 for a
+    thin plate's wall particle past the plate's free end (geometry.classify_walls), shape (n_wall,).
     """
 
     x: np.ndarray
@@ -49,6 +52,9 @@ class ParticleSet:
     dummy_rows: int
     wall_face: np.ndarray | None = None
     wall_group: np.ndarray | None = None
+    side_tag: np.ndarray | None = None
+    thin: list | None = None
+    wall_wet: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -63,6 +69,83 @@ def dummy_rows_for(support_ratio: float) -> int:
 def baffle_rectangles(case) -> list[tuple[float, float, float, float]]:
     """The case's baffles as rectangles (x0, y0, x1, y1) [m] in the tank frame."""
     return [tuple(b.rectangle(case)) for b in getattr(case, "baffles", [])]
+
+
+def snapped(rect, dx: float) -> tuple[float, float, float, float]:
+    """A baffle rectangle [m] moved out to the faces of the lattice cells it holds (a zero-thickness
+    plate: to the nearest lattice line)."""
+    x0, y0, x1, y1 = rect
+    lo = lambda a: math.floor(a / dx + 0.5) * dx  # noqa: E731 - first cell centre inside, minus dx/2
+    hi = lambda a: math.ceil(a / dx - 0.5) * dx  # noqa: E731
+    a, b, c, d = lo(x0), lo(y0), hi(x1), hi(y1)
+    return (a, b, max(a, c), max(b, d))
+
+
+@dataclass
+class ThinPlate:
+    """A baffle thinner than the rows its faces need (config.baffle_min_rows): each side s gets its
+    own wall and dummy particles, those of a baffle config.baffle_min_rows spacings thick whose face
+    is the plate's face on that side, reaching on past the plate's ends as deep as the dummies go
+    (into the tank wall it stands on; past a free end: the shadow the end casts) (``virtual[s]``;
+    ``hide[s]`` the same region, the particles kept). A particle
+    sees them where the plate stands between them; sight lines between ordinary particles may not
+    cross ``block`` (the plate, reaching into that wall the same way): kernels.neighbors.in_sight.
+    Rectangles (x0, y0, x1, y1) [m], tank frame.
+
+    baffle: its index in [[baffles]]; rect: the plate (snapped; x0 == x1 or y0 == y1 for zero
+    thickness); axis: 0 if thin along x (a vertical plate), 1 along y; mid: the plate's mid-line on
+    that axis [m]: a particle below it is on side 0, at or above it on side 1."""
+
+    baffle: int
+    rect: tuple
+    axis: int
+    mid: float
+    virtual: tuple
+    hide: tuple
+    block: tuple
+
+
+def thin_plates(case) -> list[ThinPlate]:
+    """The case's baffles thinner than config.baffle_min_rows spacings, as ThinPlate."""
+    from .config import baffle_min_rows
+
+    dx = case.particles.spacing
+    t_min = baffle_min_rows(case) * dx
+    reach = (dummy_rows_for(case.particles.support_ratio) + 1) * dx
+    L, H = case.tank.length, case.tank.height
+    out = []
+    for b, r in enumerate(baffle_rectangles(case)):
+        x0, y0, x1, y1 = snapped(r, dx)
+        w, h = x1 - x0, y1 - y0
+        if min(w, h) >= t_min * (1 - 1e-9):
+            continue
+        axis = 0 if w <= h else 1
+        lo, hi = (x0, x1) if axis == 0 else (y0, y1)
+        sides = [(lo, lo + t_min), (hi - t_min, hi)]  # the block of each side: its face, then inwards
+        virtual, hide = [], []
+        for a, c in sides:
+            v = (a, y0, c, y1) if axis == 0 else (x0, a, x1, c)
+            e = list(v)  # into the tank wall it touches, as deep as the dummies go
+            k0, k1 = (1, 3) if axis == 0 else (0, 2)
+            e[k0] -= reach  # into the tank wall it stands on, and past a free end: a particle beside the
+            e[k1] += reach  # end sees the plate's shadow there (measured: a hole let the shift pull it in)
+            v = tuple(e)
+            virtual.append(v)
+            hide.append(tuple(e))
+        blk = [x0, y0, x1, y1]
+        k0, k1 = (1, 3) if axis == 0 else (0, 2)
+        if y0 <= 1e-9 * dx if axis == 0 else x0 <= 1e-9 * dx:
+            blk[k0] -= reach
+        if y1 >= H - 1e-9 * dx if axis == 0 else x1 >= L - 1e-9 * dx:
+            blk[k1] += reach
+        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(hide), tuple(blk)))
+    return out
+
+
+def _inside(cells: np.ndarray, dx: float, rect) -> np.ndarray:
+    """Cells whose centres lie inside rect (x0, y0, x1, y1) [m]."""
+    cx, cy = (cells[:, 0] + 0.5) * dx, (cells[:, 1] + 0.5) * dx
+    return (cx > rect[0]) & (cx < rect[2]) & (cy > rect[1]) & (cy < rect[3])
 
 
 OFFSETS = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]  # axis first
@@ -209,28 +292,93 @@ def wall_faces(walls: np.ndarray, fluid_domain: np.ndarray, dx: float, rects) ->
     return face * dx, group.astype(np.int32)
 
 
+def _side_set(case, nx, ny, rows, dx, thick, plate: ThinPlate, side: int, closed: bool):
+    """Wall and dummy cells of one side of a thin plate: the solid layout of the tank with the
+    side's virtual block (ThinPlate.virtual) in place of the plate, the cells inside its ``hide``
+    region. Returns (walls, dummies, the wall cell of each dummy, normals, faces, groups)."""
+    rects = list(thick)
+    groups = [r for r in baffle_rectangles(case)]
+    groups[plate.baffle] = plate.virtual[side]
+    cells, depth, partner, domain = solid_layout(nx, ny, rows, dx, rects + [plate.virtual[side]], closed)
+    keep = _inside(cells, dx, plate.hide[side])
+    cells, depth, partner = cells[keep], depth[keep], partner[keep]
+    walls, dummies, partner = cells[depth == 1], cells[depth > 1], partner[depth > 1]
+    normal = wall_normals(walls, domain)
+    face, group = wall_faces(walls, domain, dx, [snapped(r, dx) for r in groups])
+    # only the plate's own faces carry area (the block's far faces are no part of it): its face on
+    # this side, and half of each free end (t / 2 on the face wall next to it; the other side's set
+    # has the other half)
+    x0, y0, x1, y1 = plate.rect
+    cx, cy = (walls[:, 0] + 0.5) * dx, (walls[:, 1] + 0.5) * dx
+    a = plate.axis
+    c, along = (cx, cy)[a], (cy, cx)[a]
+    lo, hi = (y0, y1) if a == 0 else (x0, x1)
+    at_face = (along > lo) & (along < hi) & np.isclose(
+        c, (plate.rect[a] + 0.5 * dx) if side == 0 else (plate.rect[a + 2] - 0.5 * dx))
+    thin_face = face.copy()
+    thin_face[:, a] = np.where(at_face, face[:, a], 0.0)
+    thin_face[:, 1 - a] = 0.0
+    half = 0.5 * (plate.rect[a + 2] - plate.rect[a])
+    end = case.tank.height if a == 0 else case.tank.length
+    if hi < end - 1e-9 * dx:  # a free end at hi
+        thin_face[at_face & np.isclose(along, hi - 0.5 * dx), 1 - a] = half
+    if lo > 1e-9 * dx:
+        thin_face[at_face & np.isclose(along, lo + 0.5 * dx), 1 - a] = -half
+    thin_face[group != BAFFLE0 + plate.baffle] = face[group != BAFFLE0 + plate.baffle]
+    wet = ((along < lo) | (along > hi)) & (group == BAFFLE0 + plate.baffle)
+    return walls, dummies, partner, normal, thin_face, group, wet.astype(np.int32)
+
+
 def build_particles(case) -> ParticleSet:
-    """Lay out fluid, wall and dummy particles for a case (see module docstring)."""
+    """Lay out fluid, wall and dummy particles for a case (see module docstring). A thin plate
+    (ThinPlate) is no solid of the common layout: each of its sides gets its own set."""
     dx = case.particles.spacing
     nx = int(round(case.tank.length / dx))
     ny = int(round(case.tank.height / dx))
     rows = dummy_rows_for(case.particles.support_ratio)
-    cells, depth, partner, fluid_domain = solid_layout(nx, ny, rows, dx, baffle_rectangles(case),
-                                                       closed=getattr(case.tank, "closed", False))
+    closed = getattr(case.tank, "closed", False)
+    thin = thin_plates(case)
+    thin_ids = {p.baffle for p in thin}
+    thick = [snapped(r, dx) for b, r in enumerate(baffle_rectangles(case)) if b not in thin_ids]
+    cells, depth, partner, fluid_domain = solid_layout(nx, ny, rows, dx, thick, closed=closed)
+    if thin:  # no fluid inside a plate of one spacing or more
+        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        grid = np.stack([ii.ravel(), jj.ravel()], axis=1)
+        for pl in thin:
+            fluid_domain &= ~_inside(grid, dx, pl.rect).reshape(nx, ny)
     surface = initial_surface(case)
     cut = surface[:2] if surface is not None and surface[2] == "lattice" else None
     fluid = seed_fluid([(b.min, b.max) for b in case.fluid], dx, fluid_domain, cut)
     walls, dummies, partner = cells[depth == 1], cells[depth > 1], partner[depth > 1]
+    normal = wall_normals(walls, fluid_domain)
+    face, group = wall_faces(walls, fluid_domain, dx, [snapped(r, dx) for r in baffle_rectangles(case)])
+    w_sets, d_sets, p_sets = [walls], [dummies], [partner]
+    n_sets, f_sets, g_sets = [normal], [face], [group]
+    w_tag, d_tag = [np.zeros(len(walls), np.int32)], [np.zeros(len(dummies), np.int32)]
+    wet = [np.zeros(len(walls), np.int32)]
+    for k, pl in enumerate(thin):
+        for side in (0, 1):
+            w, dm, pa, nn, ff, gg, ww = _side_set(case, nx, ny, rows, dx, thick, pl, side, closed)
+            w_sets.append(w), d_sets.append(dm), p_sets.append(pa), wet.append(ww)
+            n_sets.append(nn), f_sets.append(ff), g_sets.append(gg)
+            w_tag.append(np.full(len(w), 1 + 2 * k + side, np.int32))
+            d_tag.append(np.full(len(dm), 1 + 2 * k + side, np.int32))
 
-    # each dummy's wall particle, by its cell
+    # each dummy's wall particle, by its cell, within its own set
+    n_fluid = len(fluid)
+    n_wall = sum(len(w) for w in w_sets)
     R = rows + 1
     key = lambda c: (c[:, 0] + R) * (ny + 2 * R + 1) + (c[:, 1] + R)  # noqa: E731
-    order = np.argsort(key(walls))
-    pos = np.searchsorted(key(walls)[order], key(partner))
-    assert np.all(key(walls)[order][np.minimum(pos, len(walls) - 1)] == key(partner))
-    n_fluid, n_wall = len(fluid), len(walls)
-    dummy_wall = (n_fluid + order[pos]).astype(np.int32)
+    dummy_wall, offset = [], n_fluid
+    for w, pa in zip(w_sets, p_sets):
+        order = np.argsort(key(w))
+        pos = np.searchsorted(key(w)[order], key(pa))
+        assert np.all(key(w)[order][np.minimum(pos, len(w) - 1)] == key(pa)), "a dummy whose wall is not in its set"
+        dummy_wall.append(offset + order[pos])
+        offset += len(w)
+    dummy_wall = np.concatenate(dummy_wall).astype(np.int32)
 
+    walls, dummies = np.concatenate(w_sets), np.concatenate(d_sets)
     all_cells = np.concatenate([fluid, walls, dummies])
     x = (all_cells + 0.5) * dx
     if surface is not None and surface[2] == "stretched":
@@ -239,9 +387,10 @@ def build_particles(case) -> ParticleSet:
         [np.full(n_fluid, FLUID), np.full(n_wall, WALL), np.full(len(dummies), DUMMY)]
     ).astype(np.int32)
     p = hydrostatic_pressure(x, kind, dx, case, None if surface is None else surface[1])
-    normal = wall_normals(walls, fluid_domain)
-    face, group = wall_faces(walls, fluid_domain, dx, baffle_rectangles(case))
-    return ParticleSet(x, kind, dummy_wall, normal, p, n_fluid, n_wall, len(dummies), rows, face, group)
+    side_tag = np.concatenate([np.zeros(n_fluid, np.int32)] + w_tag + d_tag)
+    return ParticleSet(x, kind, dummy_wall, np.concatenate(n_sets), p, n_fluid, n_wall, len(dummies), rows,
+                       np.concatenate(f_sets), np.concatenate(g_sets).astype(np.int32), side_tag, thin,
+                       np.concatenate(wet))
 
 
 def hydrostatic_pressure(x, kind, dx, case, eta=None) -> np.ndarray:

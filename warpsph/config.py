@@ -154,10 +154,10 @@ def probe_columns(probe) -> list[str]:
 
 class _Baffle(_Table, tag_field="kind", kw_only=True):
     """Base of [[baffles]]: rigid, moving with the tank, built of wall and dummy particles."""
-    thickness: Annotated[float, Meta(ge=0, description="[m]; 0 = the least that works, 2 ceil(support_ratio - 1) spacings (4 at the default 2.6): with fewer the fluid sees the far face's pressure")] = 0.0
+    thickness: Annotated[float, Meta(ge=0, description="[m], rounded to whole particle spacings with its faces on the lattice; 0 = a plate of no thickness. One thinner than 2 ceil(support_ratio - 1) spacings (4 at the default 2.6) is a thin plate: the fluid on each side sees only that side's own wall and dummy particles (docs/walls.md)")] = 0.0
 
     def _t(self, case) -> float:
-        return self.thickness or baffle_min_rows(case) * case.particles.spacing
+        return self.thickness
 
 
 class VerticalBaffle(_Baffle, tag="vertical"):
@@ -166,8 +166,10 @@ class VerticalBaffle(_Baffle, tag="vertical"):
     height: Annotated[float, Meta(gt=0, description="D [m], from the bottom")]
 
     def rectangle(self, case):
-        t = self._t(case)
-        return (self.x - t / 2, 0.0 - 1e-12, self.x + t / 2, self.height)
+        dx = case.particles.spacing  # whole spacings, faces on the lattice: an odd count moves the centre dx/2
+        m = round(self._t(case) / dx)
+        x0 = math.floor(self.x / dx - m / 2 + 0.5) * dx
+        return (x0, 0.0 - 1e-12, x0 + m * dx, self.height)
 
 
 class HorizontalBaffle(_Baffle, tag="horizontal"):
@@ -431,14 +433,12 @@ def _check(c: Case, src: str):
         if min(w, h) < dx * (1 - 1e-9):
             _fail(src, ["fluid", i, "max"], b.max, f"block {_fmt(w)} x {_fmt(h)} m is smaller "
                   f"than one particle spacing {_fmt(dx)} (min {_fmt(b.min)})")
-    rows = baffle_min_rows(c)
     for i, b in enumerate(c.baffles):
         x0, y0, x1, y1 = b.rectangle(c)
-        if x1 - x0 < rows * dx * (1 - 1e-9) or y1 - y0 < rows * dx * (1 - 1e-9):
-            key = ["baffles", i, "max"] if isinstance(b, PlateBaffle) else ["baffles", i, "thickness"]
-            _fail(src, key, b.max if isinstance(b, PlateBaffle) else b.thickness,
-                  f"baffle {_fmt(x1 - x0)} x {_fmt(y1 - y0)} m is thinner than {rows} particle spacings "
-                  f"({_fmt(rows * dx)} m): each face needs {rows // 2} rows of solid within the kernel support")
+        if max(x1 - x0, y1 - y0) < dx * (1 - 1e-9):
+            key = ["baffles", i, "max"] if isinstance(b, PlateBaffle) else ["baffles", i]
+            _fail(src, key, b.max if isinstance(b, PlateBaffle) else type(b).__struct_config__.tag,
+                  f"baffle {_fmt(x1 - x0)} x {_fmt(y1 - y0)} m is shorter than one particle spacing {_fmt(dx)} m")
         if x0 < -tol or x1 > L + tol or y0 < -tol or y1 > H + tol:
             _fail(src, ["baffles", i], type(b).__struct_config__.tag,
                   f"does not fit the tank: spans x {_fmt(x0)}..{_fmt(x1)}, y {_fmt(y0)}..{_fmt(y1)} m")
@@ -647,13 +647,12 @@ def effective_snapshot_interval(case: Case) -> float:
 
 
 def baffle_min_rows(case: Case) -> int:
-    """[-] Solid rows a baffle needs: the fluid next to a face (dx/2 off it) reaches rows at depths
-    k + 1/2 < support_ratio - 1/2, so each face needs ceil(support_ratio - 1) rows of its own (2 at
-    the default 2.6) and the baffle twice that: then no fluid sees the far face's rows, which carry
-    the other side's pressure. Measured with a two-row baffle holding 0.2 m of water against 0.1 m:
-    the far face's pressure reached through, the force on it fell from 147 to -24 N/m and the run
-    blew up at 0.44 s; hiding the far face from the fluid instead left holes in the support at the
-    baffle's ends, into which the Fickian shift drew the fluid (contacts at the underside)."""
+    """[-] Solid rows a baffle needs to be built as one solid: the fluid next to a face (dx/2 off it)
+    reaches rows at depths k + 1/2 < support_ratio - 1/2, so each face needs ceil(support_ratio - 1)
+    rows of its own (2 at the default 2.6) and the baffle twice that: then no fluid sees the far
+    face's rows, which carry the other side's pressure (measured with a two-row baffle holding 0.2 m
+    of water against 0.1 m: the force on it fell from 147 to -24 N/m and the run blew up at 0.44 s).
+    A thinner baffle is a thin plate (builder.ThinPlate): each side gets rows of its own."""
     return 2 * math.ceil(case.particles.support_ratio - 1.0 - 1e-9)
 
 

@@ -7,8 +7,9 @@ import math
 import numpy as np
 import warp as wp
 
-from .builder import BAFFLE0, ParticleSet, baffle_rectangles
+from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
 from .kernels.common import SPHParams
+from .kernels.neighbors import ThinPlate
 
 
 class State:
@@ -46,6 +47,10 @@ class Model:
             shape (n_wall,), vec2 (force probes).
         wall_group: wall group of each wall particle (builder.TANK_LEFT .. TANK_LID, BAFFLE0 + b),
             shape (n_wall,), int32; n_wall_groups = 4 + number of baffles.
+        side_tag: 0, or 1 + 2 k + s for the walls and dummies of side s of thin plate k, shape (n,),
+            int32; thin_plates: the builder.ThinPlate list, thin_plate_array the same on the device
+            (kernels.neighbors.ThinPlate); wall_wet: 1 for a thin plate's wall past its free end
+            (geometry.classify_walls), shape (n_wall,), int32.
         gravity: (gx, gy) [m/s^2].
     """
 
@@ -68,7 +73,15 @@ class Model:
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)
         self.kind_host = particles.kind
         # baffle faces as the lattice builds them (cells whose centres lie inside, so +- dx/2)
-        self.baffle_rectangles = [_snapped(r, self.dx) for r in baffle_rectangles(case)]
+        self.baffle_rectangles = [snapped(r, self.dx) for r in baffle_rectangles(case)]
+        # thin plates (builder.ThinPlate): each side its own walls; side_tag of every particle
+        self.thin_plates = list(particles.thin or [])
+        tags = particles.side_tag if particles.side_tag is not None else np.zeros(particles.n, np.int32)
+        self.side_tag = wp.array(tags.astype(np.int32), dtype=wp.int32, device=self.device)
+        wet = particles.wall_wet if particles.wall_wet is not None else np.zeros(particles.n_wall, np.int32)
+        self.wall_wet = wp.array(wet.astype(np.int32), dtype=wp.int32, device=self.device)
+        self.thin_plate_array = wp.array([_thin_plate(t) for t in self.thin_plates], dtype=ThinPlate,
+                                         device=self.device)
         self.dummy_wall = wp.array(particles.dummy_wall, dtype=wp.int32, device=self.device)
         self.wall_normal = wp.array(particles.wall_normal.astype(np.float32), dtype=wp.vec2, device=self.device)
         self.wall_face = wp.array(particles.wall_face.astype(np.float32), dtype=wp.vec2, device=self.device)
@@ -141,9 +154,9 @@ def lattice_kernel_sum(support_ratio: float) -> float:
     return float(w.sum())
 
 
-def _snapped(rect, dx: float) -> tuple[float, float, float, float]:
-    """A baffle rectangle [m] moved out to the faces of the lattice cells it holds."""
-    x0, y0, x1, y1 = rect
-    lo = lambda a: math.floor(a / dx + 0.5) * dx  # noqa: E731 - first cell centre inside, minus dx/2
-    hi = lambda a: math.ceil(a / dx - 0.5) * dx  # noqa: E731
-    return (lo(x0), lo(y0), hi(x1), hi(y1))
+def _thin_plate(t) -> ThinPlate:
+    """The device struct of a builder.ThinPlate."""
+    d = ThinPlate()
+    d.axis, d.mid, d.rect = t.axis, t.mid, wp.vec4(*t.rect)
+    d.block = wp.vec4(*t.block)
+    return d

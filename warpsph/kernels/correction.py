@@ -4,6 +4,7 @@ impermeability: fluid-fluid collisions (optional) and the wall backstop."""
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor
+from .neighbors import ThinPlate
 
 wp.set_module_options({"enable_backward": False})
 
@@ -198,6 +199,84 @@ def keep_inside_tank(
                     q = wp.vec2(q[0], r[3] + gap)
                     hit = 1
     x_new[i] = q + tank_offset[0]
+    v[i] = u + w
+    if escaped != 0:
+        wp.atomic_add(contacts, 2, 1)
+    if hit != 0:
+        wp.atomic_add(contacts, 0, 1)
+        if row_type[i] == ROW_UNKNOWN:
+            wp.atomic_add(contacts, 1, 1)
+
+
+@wp.kernel
+def keep_off_thin_plates(
+    x_old: wp.array(dtype=wp.vec2),
+    row_type: wp.array(dtype=wp.int32),
+    tank_offset: wp.array(dtype=wp.vec2),
+    wall_velocity: wp.array(dtype=wp.vec2),
+    plates: wp.array(dtype=ThinPlate),
+    params: SPHParams,
+    # outputs
+    x_new: wp.array(dtype=wp.vec2),
+    v: wp.array(dtype=wp.vec2),
+    contacts: wp.array(dtype=wp.int32),
+):
+    """keep_inside_tank for thin plates, whose two faces may be one line: the face a particle must
+    stay off is the one on the side it was on at the start of the step (x_old [m]), not the nearest.
+    Beside the plate (within its length), a particle nearer that face than dx/2 loses its
+    velocity into it, one nearer than dx/4 (or past it) is put back at dx/4 and counted; one whose
+    step took it past the mid-line counts as through a wall (contacts[2]). Over a plate of some
+    thickness, a particle that was past its end stays off the end face the same way."""
+    i = wp.tid()
+    o = tank_offset[0]
+    q = x_new[i] - o
+    q0 = x_old[i] - o
+    w = wall_velocity[0]
+    u = v[i] - w
+    near = 0.5 * params.dx
+    gap = 0.25 * params.dx
+    hit = int(0)
+    escaped = int(0)
+    for k in range(plates.shape[0]):
+        pl = plates[k]
+        r = pl.rect
+        a = pl.axis
+        b = 1 - a
+        lo = r[a]
+        hi = r[a + 2]
+        over = q[a] > lo and q[a] < hi  # over a plate of some thickness: its end faces
+        if over and q0[b] >= r[b + 2] and q[b] < r[b + 2] + near:
+            if u[b] < 0.0:
+                u[b] = 0.0
+            if q[b] < r[b + 2] + gap:
+                q[b] = r[b + 2] + gap
+                hit = 1
+        elif over and q0[b] <= r[b] and q[b] > r[b] - near:
+            if u[b] > 0.0:
+                u[b] = 0.0
+            if q[b] > r[b] - gap:
+                q[b] = r[b] - gap
+                hit = 1
+        elif q[b] > r[b] and q[b] < r[b + 2]:  # beside it: stay on the side it was on
+            if q0[a] < pl.mid:
+                if q[a] > lo - near:
+                    if u[a] > 0.0:
+                        u[a] = 0.0
+                    if q[a] > pl.mid:
+                        escaped = 1
+                    if q[a] > lo - gap:
+                        q[a] = lo - gap
+                        hit = 1
+            else:
+                if q[a] < hi + near:
+                    if u[a] < 0.0:
+                        u[a] = 0.0
+                    if q[a] < pl.mid:
+                        escaped = 1
+                    if q[a] < hi + gap:
+                        q[a] = hi + gap
+                        hit = 1
+    x_new[i] = q + o
     v[i] = u + w
     if escaped != 0:
         wp.atomic_add(contacts, 2, 1)

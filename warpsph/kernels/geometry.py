@@ -94,6 +94,7 @@ def classify_walls(
     x: wp.array(dtype=wp.vec2),
     kind: wp.array(dtype=wp.int32),
     wall_normal: wp.array(dtype=wp.vec2),
+    wall_wet: wp.array(dtype=wp.int32),
     nbr: wp.array(dtype=wp.int32),
     nbr_count: wp.array(dtype=wp.int32),
     wall_force: wp.array(dtype=wp.vec2),
@@ -101,7 +102,10 @@ def classify_walls(
     # outputs
     row_type: wp.array(dtype=wp.int32),
 ):
-    """Wall particles (launch over n_wall): ROW_UNKNOWN when submerged, else ROW_KNOWN (air)."""
+    """Wall particles (launch over n_wall): ROW_UNKNOWN when submerged, else ROW_KNOWN (air).
+    Submerged: a fluid neighbour not below it by more than dx/2; for a ceiling (normal downwards)
+    or a wall with wall_wet[k] != 0 (past a thin plate's free end, builder.ThinPlate: the plate's
+    shadow, where fluid stands whatever the height), any fluid neighbour."""
     i = params.n_fluid + wp.tid()
     x_i = x[i]
     f = wall_force[0]
@@ -110,7 +114,7 @@ def classify_walls(
     if g > 0.0:
         up = -f / g
     submerged = int(0)
-    ceiling = wp.dot(wall_normal[wp.tid()], up) < -0.5  # a lid or a baffle's underside: fluid comes from below
+    ceiling = wp.dot(wall_normal[wp.tid()], up) < -0.5 or wall_wet[wp.tid()] != 0  # a lid, a baffle's underside
     for k in range(nbr_count[i]):
         j = neighbor(nbr, i, k, params)
         if kind[j] == FLUID:

@@ -82,7 +82,9 @@ class ISPHSolver:
         self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
         self.moving = False  # set_tank() switches the motion stages on
-        rects = np.array(model.baffle_rectangles, dtype=np.float32).reshape(-1, 4)
+        thin = {t.baffle for t in model.thin_plates}
+        rects = np.array([r for b, r in enumerate(model.baffle_rectangles) if b not in thin],
+                         dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
         self.tank_frame = 0
         self.wall_contacts = wp.zeros(3, dtype=wp.int32, device=d)  # put back [all, inner fluid], through a wall
@@ -145,6 +147,14 @@ class ISPHSolver:
     def find_neighbors(self, s: State):
         m = self.model
         self.build_grid(s)
+        if m.thin_plates:  # each side of a thin plate sees its own walls only
+            self._launch(
+                neighbors.find_neighbors_sided,
+                m.n,
+                [self.grid.id, self.x3, m.side_tag, m.thin_plate_array, self.tank_offset, m.params],
+                [self.nbr, self.nbr_count, self.overflow],
+            )
+            return
         self._launch(
             neighbors.find_neighbors,
             m.n,
@@ -161,7 +171,7 @@ class ISPHSolver:
             [self.div_r, self.row_type],
         )
         self._launch(
-            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, *nl, self.wall_force, m.params],
+            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, *nl, self.wall_force, m.params],
             [self.row_type],
         )
         self._launch(
@@ -273,6 +283,13 @@ class ISPHSolver:
             [self.row_type, self.tank_offset, self.wall_velocity, m.tank_length, m.tank_lid, self.baffles, m.params],
             [self.x_new, s.v, self.wall_contacts],
         )
+        if m.thin_plates:
+            self._launch(
+                correction.keep_off_thin_plates,
+                m.n_fluid,
+                [s.x, self.row_type, self.tank_offset, self.wall_velocity, m.thin_plate_array, m.params],
+                [self.x_new, s.v, self.wall_contacts],
+            )
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_boundary_pressure(self, s: State):
