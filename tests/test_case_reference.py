@@ -1,4 +1,4 @@
-"""The README's case file reference against the schema (warpsph/config.py): every key of every
+"""The README's case file reference against the schema (warpsph/schema.py): every key of every
 table has a row (its own, or named in backticks in its table's row), and a row of its own shows the
 schema's default ("—" for a required key)."""
 
@@ -62,7 +62,7 @@ def test_every_key_has_a_row_with_its_default(table):
 
 def test_readme_reference_is_the_schema():
     """The README's table is the one generated from the schema's descriptions (units and meanings live
-    once, in warpsph/config.py): regenerate it with ``python -m warpsph.case_reference``."""
+    once, in warpsph/schema.py): regenerate it with ``python -m warpsph.case_reference``."""
     from warpsph.config import reference_table
 
     text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()

@@ -1,0 +1,321 @@
+"""The case schema: the msgspec Structs a case file is validated into, with each field's units and
+meaning in its ``Meta(description=...)`` (the README's case reference is generated from them:
+case_reference.py), and the quantities derived from a case. Loading, overrides and the checks that
+name a key are in case_file.py; ``warpsph.config`` gathers all three. This module must not import Warp.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import re
+import sys
+import types
+import typing
+from typing import Annotated, Any, Literal, Union
+
+import msgspec
+import numpy as np
+from msgspec import Meta, field
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+Pos = Annotated[float, Meta(gt=0)]
+Vec2 = tuple[float, float]
+
+
+class CaseError(Exception):
+    """Invalid case input; ``str(err)`` is one line: ``file: key = value: problem``."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(" ".join(str(message).splitlines()))
+        self.key = key
+
+
+class _Table(msgspec.Struct, forbid_unknown_fields=True):
+    """Base of all case tables: unknown keys are errors."""
+
+
+class Time(_Table):
+    """[time]: simulated duration, output cadence and time-step limits."""
+    end: Annotated[Pos, Meta(description="simulated end time [s]")]
+    output_interval: Annotated[Pos, Meta(description="probe rows and snapshots every this [s]")]
+    cfl: Annotated[float, Meta(gt=0, le=1, description="Courant number: dt <= cfl dx / max speed")] = 0.2
+    dt_max: Annotated[Pos, Meta(description="upper bound on dt [s]")] = 1e-3
+    viscous_number: Annotated[float, Meta(gt=0, le=0.5, description="dt <= viscous_number dx^2 / (nu + nu_t)")] = 0.125
+    force_number: Annotated[float, Meta(gt=0, le=1, description="dt <= force_number sqrt(dx / g)")] = 0.25
+
+
+class Particles(_Table):
+    """[particles]: initial lattice spacing and kernel/neighbour settings."""
+    spacing: Annotated[Pos, Meta(description="particle spacing dx [m]")]
+    support_ratio: Annotated[float, Meta(ge=1.5, le=4.0, description="kernel support radius / dx (about 21 neighbours)")] = 2.6
+    max_neighbors: Annotated[int, Meta(ge=16, le=256, description="neighbour-list slots; more is a \"particle clustering\" stop")] = 64
+    neighbor_layout: Annotated[Literal["auto", "particle", "slot"], Meta(description="memory order of the lists: `\"slot\"` (slot k of all particles together: coalesced on a GPU), `\"particle\"` (each particle's list together: one CPU core walks it); auto picks slot on CUDA. Same results either way")] = "auto"
+
+
+class Tank(_Table):
+    """[tank]: rectangular tank, origin at the bottom-left inner corner."""
+    length: Annotated[Pos, Meta(description="inner length (x) [m], origin at the bottom-left inner corner")]
+    height: Annotated[Pos, Meta(description="inner height (y) [m]")]
+    closed: Annotated[bool, Meta(description="a lid at y = height (wall and dummy rows like the others)")] = False
+
+
+class FluidBlock(_Table):
+    """[[fluid]]: an axis-aligned block of water, corners in the tank frame."""
+    min: Annotated[Vec2, Meta(description="lower-left corner (x, y) of a block of water [m] (lattice cells whose centres lie inside)")]
+    max: Annotated[Vec2, Meta(description="upper-right corner (x, y) [m]")]
+
+
+class FluidProperties(_Table):
+    """[fluid_properties]: physical properties of the liquid and gravity."""
+    density: Annotated[Pos, Meta(description="rest density [kg/m^3]")] = 1000.0
+    viscosity: Annotated[float, Meta(ge=0, description="kinematic viscosity [m^2/s]")] = 1.0e-6
+    gravity: Annotated[Vec2, Meta(description="body acceleration [m/s^2] (may be 0)")] = (0.0, -9.81)
+
+
+class Solver(_Table):
+    """[solver]: pressure Poisson solver, turbulence, shifting and free-surface settings."""
+    pressure: Annotated[Literal["jacobi", "cg"], Meta(description="`\"cg\"` (preconditioned CG, symmetric Laplacian) or `\"jacobi\"` (the paper's Laplacian)")] = "cg"
+    tolerance: Annotated[float, Meta(gt=0, lt=1, description="relative residual |b - Ap| / |b| of each solve")] = 1e-4
+    max_iterations: Annotated[int, Meta(ge=1, description="per solve")] = 500
+    jacobi_omega: Annotated[float, Meta(gt=0, le=1, description="Jacobi damping")] = 1.0
+    preconditioner: Annotated[Literal["auto", "jacobi", "multigrid"], Meta(description="of CG: `\"multigrid\"` (a V-cycle of aggregation multigrid on a background grid: about 10 iterations a step at any size, each dearer), `\"jacobi\"` (the diagonal: iterations grow with resolution) or `\"auto\"`: multigrid from 10,000 fluid particles on the CPU and from 120,000 on CUDA, the diagonal below (the crossovers measured: CPU; NVIDIA H100)")] = "auto"
+    turbulence: Annotated[Literal["laminar", "sps"], Meta(description="or `\"sps\"` (Smagorinsky eddy viscosity, `smagorinsky_constant` 0.2)")] = "laminar"
+    smagorinsky_constant: Annotated[Pos, Meta(description="C_s of the SPS eddy viscosity, nu_t = (C_s dx)^2 |S|")] = 0.2
+    shifting: Annotated[float, Meta(ge=0, le=1.0, description="the shift's coefficient: A of `shifting_model = \"fickian\"` (dr = -A h^2 sum V grad W_ij a step), A of `\"velocity\"` (dr = -A h |u| dt sum V grad W_ij, Skillen et al. 2013) or eps of `\"paper\"` (0 to 0.1); 0 switches shifting off")] = 0.03
+    shifting_model: Annotated[Literal["paper", "fickian", "velocity"], Meta(description="`\"fickian\"`, `\"velocity\"` or `\"paper\"` (above)")] = "fickian"
+    kernel_correction: Annotated[bool, Meta(description="Bonet-Lok corrected gradients")] = True
+    free_surface_threshold: Annotated[float, Meta(gt=0, lt=2, description="free surface where div r is below this")] = 1.6
+    surface_pressure: Annotated[Literal["depth", "zero"], Meta(description="free-surface particles take rho |g - a| dx/2, so p = 0 on the water's surface half a spacing above them; `\"zero\"`: p = 0 on the particles (the whole pressure field dx/2 low) (`docs/free_surface.md`)")] = "depth"
+    max_shift: Annotated[float, Meta(ge=0, le=1, description="largest shift a step, in spacings")] = 0.2
+    clamp_pressure: Annotated[bool, Meta(description="p = max(p, 0) on the fluid after each solve: the liquid takes no tension (no cavitation model)")] = True
+    wall_iterations: Annotated[int, Meta(ge=1, le=20, description="solves a step, each followed by the walls' Neumann update")] = 3
+    wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1, description="tolerance of the solves before a step's last (0: `tolerance`); 1e-3 saved 32 % of the diagonal-preconditioned iterations on the sloshing case")] = 0.0
+    divergence_relaxation: Annotated[float, Meta(gt=0, le=1, description="share of the divergence V^n still has that a step removes (1: the paper; lower is quieter but not incompressible, docs/sloshing.md)")] = 1.0
+    density_relaxation_time: Annotated[float, Meta(ge=0, description="[s] the density-invariant term of the pressure equation's source (Asai et al. 2012's mixed form): where particles have spread or crowded, the source restores each particle's kernel sum in the layout the run starts from (a full lattice's, or a stretched wave's) over this time; 0 = off. 0.05 s holds the fluid's area to 0.1-0.2 % and all but removes the wall backstop's contacts in the dam break (`docs/time_step.md`)")] = 0.0
+    collision_distance: Annotated[float, Meta(ge=0, lt=1, description="fluid pairs that would end a step nearer than this (in spacings) while closing lose their closing speed (0 = off)")] = 0.5
+    collision_restitution: Annotated[float, Meta(ge=0, le=1, description="share of the closing speed such a pair keeps, reversed")] = 0.2
+
+
+class _Probe(_Table, tag_field="kind"):
+    """Base of [[probes]]; ``name`` becomes a CSV column."""
+    name: Annotated[str, Meta(description="the probe's CSV column (a force probe's: `<name>_fx`, `<name>_fy`)")]
+
+
+class PressureProbe(_Probe, tag="pressure"):
+    """[[probes]] kind="pressure": gauge pressure [Pa] at a point of the tank (NaN with no fluid near)."""
+    position: Annotated[Vec2, Meta(description="point of the tank [m] (tank frame)")]
+
+
+class WaveGauge(_Probe, tag="wave_gauge"):
+    """[[probes]] kind="wave_gauge": free-surface height [m] on the vertical line at x: the highest point
+    where the fluid's kernel sum crosses 1/2 (spray is not read; NaN where dry)."""
+    x: Annotated[float, Meta(description="station [m] (tank frame)")]
+
+
+class FrontProbe(_Probe, tag="front"):
+    """[[probes]] kind="front": the leading edge of the fluid [m] (its largest x, plus dx/2: the dam break)."""
+    direction: Annotated[Literal["+x", "-x"], Meta(description="`\"+x\"` or `\"-x\"`: the way the front travels")] = "+x"
+
+
+class ForceProbe(_Probe, tag="force"):
+    """[[probes]] kind="force": the fluid's pressure force on a wall group [N/m, per unit depth], two
+    columns ``<name>_fx``, ``<name>_fy``: the sum over the group's submerged wall particles of -p a, a the
+    particle's wetted lattice faces (dx n on a flat wall, n into the fluid): the wall pushed out of the
+    fluid is positive along the axes; each face's pressure is read half a spacing from its wall particle
+    (still water: right wall +rho g H^2/2, bottom -rho g H L; tests/test_force_probes.py)."""
+    group: Annotated[str, Meta(description="`\"tank\"`, `\"tank:left\"`, `\"tank:right\"`, `\"tank:bottom\"`, `\"tank:lid\"` or `\"baffle:K\"` (K the index in `[[baffles]]`, from 0)")] = "tank"
+
+
+Probe = Union[PressureProbe, WaveGauge, FrontProbe, ForceProbe]
+FORCE_GROUP_RE = re.compile(r"tank(?::(left|right|bottom|lid))?|baffle:(\d+)")
+
+
+def probe_columns(probe) -> list[str]:
+    """The CSV columns of a probe: its name, or ``<name>_fx``, ``<name>_fy`` for a force probe."""
+    return [probe.name + "_fx", probe.name + "_fy"] if isinstance(probe, ForceProbe) else [probe.name]
+
+
+class _Baffle(_Table, tag_field="kind", kw_only=True):
+    """Base of [[baffles]]: rigid, moving with the tank, built of wall and dummy particles."""
+    thickness: Annotated[float, Meta(ge=0, description="[m], rounded to whole particle spacings with its faces on the lattice; 0 = a plate of no thickness. One thinner than 2 ceil(support_ratio - 1) spacings (4 at the default 2.6) is a thin plate: the fluid on each side sees only that side's own wall and dummy particles (docs/walls.md)")] = 0.0
+
+    def _t(self, case) -> float:
+        return self.thickness
+
+
+class VerticalBaffle(_Baffle, tag="vertical"):
+    """[[baffles]] kind="vertical": standing on the bottom, centred at x."""
+    x: Annotated[float, Meta(description="centre line [m]")]
+    height: Annotated[float, Meta(gt=0, description="D [m], from the bottom")]
+
+    def rectangle(self, case):
+        dx = case.particles.spacing  # whole spacings, faces on the lattice: an odd count moves the centre dx/2
+        m = round(self._t(case) / dx)
+        x0 = math.floor(self.x / dx - m / 2 + 0.5) * dx
+        return (x0, 0.0 - 1e-12, x0 + m * dx, self.height)
+
+
+class HorizontalBaffle(_Baffle, tag="horizontal"):
+    """[[baffles]] kind="horizontal": from the left or right wall, its lower face at height y."""
+    side: Annotated[Literal["left", "right"], Meta(description="`\"left\"` or `\"right\"`: the wall it stands out from")]
+    y: Annotated[float, Meta(ge=0, description="h_b [m], its lower face")]
+    length: Annotated[float, Meta(gt=0, description="D [m]")]
+
+    def rectangle(self, case):
+        t, L = self._t(case), case.tank.length
+        if self.side == "left":
+            return (0.0 - 1e-12, self.y, self.length, self.y + t)
+        return (L - self.length, self.y, L + 1e-12, self.y + t)
+
+
+class PlateBaffle(_Baffle, tag="plate"):
+    """[[baffles]] kind="plate": any rectangle [min, max]. Baffles are wall and dummy particles moving with
+    the tank; no fluid is seeded inside; one that does not fit the tank is an error."""
+    min: Annotated[Vec2, Meta(description="lower-left corner [m]")]
+    max: Annotated[Vec2, Meta(description="upper-right corner [m]")]
+
+    def rectangle(self, case):
+        return (self.min[0], self.min[1], self.max[0], self.max[1])
+
+
+Baffle = Union[VerticalBaffle, HorizontalBaffle, PlateBaffle]
+
+
+class Output(_Table):
+    """[output]: particle snapshot files."""
+    snapshots: Annotated[bool, Meta(description="VTU/PVD particle snapshots; `warpsph check` says how many and about how large")] = True
+    snapshot_interval: Annotated[float, Meta(ge=0, description="[s] between snapshots; 0 = about 100 a run, a whole number of output intervals")] = 0.0
+    walls: Annotated[bool, Meta(description="the wall and dummy particles in the snapshots too")] = True
+
+
+class Guards(_Table):
+    """[guards]: conditions that stop a diverging run."""
+    max_speed: Annotated[float, Meta(ge=0, description="stop above this speed [m/s]; 0 = 10 sqrt(2 g H_tank)")] = 0.0
+    max_outside_fraction: Annotated[float, Meta(ge=0, description="fraction of fluid allowed outside the tank")] = 0.0
+    max_unconverged_steps: Annotated[int, Meta(ge=1, description="stop after this many steps in a row whose pressure solve did not converge")] = 20
+    max_collapsed_fraction: Annotated[float, Meta(ge=0, le=1, description="stop when more than this share of the fluid has a neighbour nearer than dx/4 (clustering)")] = 0.02
+
+
+class Motion(_Table):
+    """[motion]: forced horizontal motion of the tank, x_tank(t).
+
+    kind "none"; "sine": x = r(t) A sin(2 pi t / T + phase), with r(t) a smooth (C2) start over ``ramp``
+    seconds (0 = an impulsive start: the tank jumps to A omega cos(phase) at t = 0); "table": x(t) read
+    from a CSV file of t [s], x [m] (path relative to the case file), linearly interpolated.
+    frame "inertial": walls move and their acceleration enters the Neumann condition; "tank": walls
+    stay, the fluid feels the body force -x''(t) instead (the same physics, in the tank's frame).
+    """
+    kind: Annotated[Literal["none", "sine", "table"], Meta(description="`\"none\"` (a tank at rest), `\"sine\"` or `\"table\"`. The case is built where the motion puts the tank at t = 0: with x(0) != 0 (a phase, a table that starts away from 0) the fluid, walls and baffles all start displaced by x(0), the fluid at rest")] = "none"
+    amplitude: Annotated[float, Meta(ge=0, description="sine: A [m], x = r(t) A sin(2 pi t / T + phase)")] = 0.0
+    period: Annotated[float, Meta(gt=0, description="sine: T [s]")] = 1.0
+    phase: Annotated[float, Meta(description="sine: phase [rad]")] = 0.0
+    ramp: Annotated[float, Meta(ge=0, description="sine: r(t), a C2 smooth start over this time [s]; 0 = impulsive (the tank jumps to A omega cos(phase) at t = 0)")] = 0.0
+    table: Annotated[str, Meta(description="table: CSV of t [s], x [m], relative to the case file, linearly interpolated")] = ""
+    frame: Annotated[Literal["inertial", "tank"], Meta(description="walls move and their acceleration enters the Neumann condition; `\"tank\"`: walls stay, the fluid feels -x''(t) (tested to agree)")] = "inertial"
+
+
+class InitialSurface(_Table):
+    """[initial_surface]: start from a standing wave, still water under y = h + a cos(n pi x / L).
+
+    h is the top of the highest fluid block (see :func:`fluid_top`), L the tank length; amplitude 0
+    (the default) is the flat surface of the blocks. seeding "stretched": the fluid's columns that
+    reach h are stretched so that their top follows the curve (smooth, any amplitude); "lattice":
+    the lattice cells under the curve are seeded (a staircase, the amplitude rounded to whole
+    spacings; measured to blow up, docs/linear_sloshing.md).
+    """
+    mode: Annotated[int, Meta(ge=1, description="n of the standing wave the run starts from, at rest: free surface h + a cos(n pi x / L), h the top of the highest fluid block, L the tank length")] = 1
+    amplitude: Annotated[float, Meta(description="a [m] (0 = flat; < 0: a trough at x = 0); the trough stays a spacing above the bottom, the crest inside the tank and below any baffle")] = 0.0
+    seeding: Annotated[Literal["stretched", "lattice"], Meta(description="the fluid columns reaching h are stretched to the curve (smooth, any amplitude); `\"lattice\"`: the lattice cells under the curve (a staircase, a rounded to whole spacings; its steps blow the solver up: docs/linear_sloshing.md)")] = "stretched"
+
+
+class Case(_Table, kw_only=True):
+    """A whole case file."""
+    name: Annotated[str, Meta(description="short case name (a label)")] = ""
+    description: Annotated[str, Meta(description="free text (a label)")] = ""
+    time: Time
+    particles: Particles
+    tank: Tank
+    fluid: Annotated[list[FluidBlock], Meta(min_length=1)]
+    fluid_properties: FluidProperties = field(default_factory=FluidProperties)
+    solver: Solver = field(default_factory=Solver)
+    probes: list[Probe] = field(default_factory=list)
+    output: Output = field(default_factory=Output)
+    guards: Guards = field(default_factory=Guards)
+    motion: Motion = field(default_factory=Motion)
+    baffles: list[Baffle] = field(default_factory=list)
+    initial_surface: InitialSurface = field(default_factory=InitialSurface)
+
+
+_RESERVED: set[str] = set()  # top-level tables kept for a later version
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_MISSING = object()
+
+
+# ----------------------------------------------------------------- derived quantities
+def fluid_top(case: Case) -> float:
+    """[m] h: the top of the highest fluid block (the still-water level of [initial_surface])."""
+    return max(b.max[1] for b in case.fluid)
+
+
+def effective_max_speed(case: Case) -> float:
+    """[m/s] guards.max_speed, or 10*sqrt(2|g|H) when it is 0 (inf if g = 0)."""
+    if case.guards.max_speed > 0:
+        return case.guards.max_speed
+    g = math.hypot(*case.fluid_properties.gravity)
+    return 10.0 * math.sqrt(2.0 * g * case.tank.height) if g > 0 else math.inf
+
+
+SNAPSHOTS_A_RUN = 100  # the default cadence of snapshots: about this many a run
+
+
+def effective_snapshot_interval(case: Case) -> float:
+    """[s] output.snapshot_interval, or when it is 0 the shortest whole number of output intervals
+    that gives at most about SNAPSHOTS_A_RUN snapshots over the run (a 3 s run with outputs every
+    5 ms: every 30 ms, 101 files, not 601)."""
+    if case.output.snapshot_interval:
+        return case.output.snapshot_interval
+    dt = case.time.output_interval
+    return dt * max(1, math.ceil(case.time.end / (SNAPSHOTS_A_RUN * dt) - 1e-9))
+
+
+def baffle_min_rows(case: Case) -> int:
+    """[-] Solid rows a baffle needs to be built as one solid: the fluid next to a face (dx/2 off it)
+    reaches rows at depths k + 1/2 < support_ratio - 1/2, so each face needs ceil(support_ratio - 1)
+    rows of its own (2 at the default 2.6) and the baffle twice that: then no fluid sees the far
+    face's rows, which carry the other side's pressure (measured with a two-row baffle holding 0.2 m
+    of water against 0.1 m: the force on it fell from 147 to -24 N/m and the run blew up at 0.44 s).
+    A thinner baffle is a thin plate (builder.ThinPlate): each side gets rows of its own."""
+    return 2 * math.ceil(case.particles.support_ratio - 1.0 - 1e-9)
+
+
+def support_radius(case: Case) -> float:
+    """[m] kernel support radius = support_ratio * spacing."""
+    return case.particles.support_ratio * case.particles.spacing
+
+
+MULTIGRID_MIN_FLUID = 10_000  # "auto" on the CPU: multigrid from this many fluid particles
+MULTIGRID_MIN_FLUID_CUDA = 120_000  # "auto" on CUDA
+
+
+def resolve_preconditioner(name: str, n_fluid: int, cuda: bool = False) -> str:
+    """CG's preconditioner for ``[solver] preconditioner``: "auto" is the diagonal below
+    MULTIGRID_MIN_FLUID fluid particles on the CPU (MULTIGRID_MIN_FLUID_CUDA on CUDA) and multigrid
+    from there. CPU (sloshing case): at 4,320 fluid particles, smooth start, the diagonal's 14.6
+    iterations a step cost less than the V-cycle's set-up and 3.9 iterations, 112 against 130 s for
+    4 s; at 17k-289k, impulsive start, multigrid ran the step 1.8 to 2.9 times faster. NVIDIA H100
+    (sloshing case, the first 20 steps): a V-cycle iteration costs about 210 us however small the
+    grid (its launches), a diagonal one 19-22 us up to 150k: diagonal / multigrid 2.52 / 2.65 ms a
+    step at 10k, 3.02 / 3.70 at 100k, 3.60 / 3.00 at 150k, 16.7 / 9.4 at 300k, 56.1 / 20.2 at 1M;
+    the paper's tank at 5 mm (17,280) ran 5 s in 5.2 s with the diagonal, 12.6 s with multigrid
+    (benchmarks/results/NOTES-perf.md)."""
+    if name == "auto":
+        return "multigrid" if n_fluid >= (MULTIGRID_MIN_FLUID_CUDA if cuda else MULTIGRID_MIN_FLUID) else "jacobi"
+    return name
+
+
