@@ -11,6 +11,23 @@ from .common import SPHParams, neighbor_slot
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.func
+def keep(nbr: wp.array(dtype=wp.int32), i: int, j: int, count: int, params: SPHParams):
+    """j into slot `count` of i's list while there is room; returns count + 1."""
+    if count < params.max_neighbors:
+        nbr[neighbor_slot(i, count, params)] = j
+    return count + 1
+
+
+@wp.func
+def finish(nbr_count: wp.array(dtype=wp.int32), overflow: wp.array(dtype=wp.int32), i: int, count: int,
+           params: SPHParams):
+    """i's count, at most the slots; overflow[0] counts the particles with more neighbours."""
+    nbr_count[i] = wp.min(count, params.max_neighbors)
+    if count > params.max_neighbors:
+        wp.atomic_add(overflow, 0, 1)
+
+
 @wp.kernel
 def find_neighbors(
     grid: wp.uint64,
@@ -28,20 +45,12 @@ def find_neighbors(
     """
     i = wp.tid()
     x_i = x3[i]
-    cap = params.max_neighbors
-    count = int(0)
-    lost = int(0)
+    count = int(0)  # every neighbour, kept or not: those past the slots are counted as lost
     for j in wp.hash_grid_query(grid, x_i, params.h):
         if j != i:
             if wp.length(x_i - x3[j]) < params.h:
-                if count < cap:
-                    nbr[neighbor_slot(i, count, params)] = j
-                    count += 1
-                else:
-                    lost += 1
-    nbr_count[i] = count
-    if lost > 0:
-        wp.atomic_add(overflow, 0, 1)
+                count = keep(nbr, i, j, count, params)
+    finish(nbr_count, overflow, i, count, params)
 
 
 @wp.struct
@@ -135,23 +144,13 @@ def find_neighbors_sided(
     o = tank_offset[0]
     q_i = wp.vec2(x_i[0], x_i[1]) - o
     tag_i = side_tag[i]
-    cap = params.max_neighbors
     count = int(0)
-    lost = int(0)
     for j in wp.hash_grid_query(grid, x_i, params.h):
         if j != i:
             if wp.length(x_i - x3[j]) < params.h:
-                q_j = wp.vec2(x3[j][0], x3[j][1]) - o
-                tag_j = side_tag[j]
-                if in_sight(q_i, tag_i, q_j, tag_j, plates):
-                    if count < cap:
-                        nbr[neighbor_slot(i, count, params)] = j
-                        count += 1
-                    else:
-                        lost += 1
-    nbr_count[i] = count
-    if lost > 0:
-        wp.atomic_add(overflow, 0, 1)
+                if in_sight(q_i, tag_i, wp.vec2(x3[j][0], x3[j][1]) - o, side_tag[j], plates):
+                    count = keep(nbr, i, j, count, params)
+    finish(nbr_count, overflow, i, count, params)
 
 
 @wp.kernel
