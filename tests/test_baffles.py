@@ -110,7 +110,9 @@ def test_a_baffle_holds_two_levels_apart(wp, rows):
     case = make_case(particles={"spacing": dx}, tank={"length": 0.4, "height": 0.35},
                      fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.2]}, {"min": [0.2, 0.0], "max": [0.4, 0.1]}],
                      baffles=[{"kind": "vertical", "x": x_b, "height": 0.3, "thickness": rows * dx}],
-                     probes=[{"name": "baffle", "kind": "force", "group": "baffle:0"}])
+                     probes=[{"name": "baffle", "kind": "force", "group": "baffle:0"},
+                             {"name": "p_l", "kind": "pressure", "position": [0.2 - (1e-3 if rows == 0 else 0.0), 0.05]},
+                             {"name": "p_r", "kind": "pressure", "position": [0.2 + rows * dx, 0.05]}])  # faces
     sim = Simulation(case, "cpu")
     assert len(sim.model.thin_plates) == (1 if rows < 4 else 0)
     x0 = sim.particles_init.x[: sim.model.n_fluid]
@@ -123,8 +125,11 @@ def test_a_baffle_holds_two_levels_apart(wp, rows):
     x, v = d["x"][:nf], d["v"][:nf]
     assert (x[:, 0] < 0.2).sum() == left.sum()  # nothing went through or over
     assert np.linalg.norm(v, axis=1).max() < 0.01 * math.sqrt(G * 0.2)
-    fx = sim.probe_values()["baffle_fx"]
-    assert fx == pytest.approx(RHO * G * (y_l**2 - y_r**2) / 2, rel=0.02)
+    pv = sim.probe_values()
+    assert pv["baffle_fx"] == pytest.approx(RHO * G * (y_l**2 - y_r**2) / 2, rel=0.02)
+    if rows < 4:  # a point on a thin plate's face reads its own side (on a plate of no thickness: +x)
+        assert pv["p_r"] == pytest.approx(RHO * G * (y_r - 0.05), rel=0.02)
+        assert pv["p_l"] == pytest.approx(RHO * G * (y_l - 0.05), rel=0.02)
 
 
 def test_thin_plate_layout(wp):

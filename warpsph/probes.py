@@ -52,8 +52,11 @@ class ProbeSet:
         self._pressure = [k for k, p in enumerate(self.probes) if probe_kind(p) == "pressure"]
         self._gauges = [k for k, p in enumerate(self.probes) if probe_kind(p) == "wave_gauge"]
         self._fronts = [k for k, p in enumerate(self.probes) if probe_kind(p) == "front"]
-        pts = np.array([self.probes[k].position for k in self._pressure], dtype=np.float32).reshape(-1, 2)
-        self.probe_x = wp.array(pts, dtype=wp.vec2, device=d)
+        pts = np.array([self.probes[k].position for k in self._pressure], dtype=np.float64).reshape(-1, 2)
+        for t in model.thin_plates:  # a point on a plate's mid-line: its side 1 (+x or +y), a hair off the line
+            on = np.isclose(pts[:, t.axis], t.mid, rtol=0.0, atol=1e-6 * model.dx)
+            pts[on, t.axis] = t.mid + 1e-3 * model.dx
+        self.probe_x = wp.array(pts.astype(np.float32), dtype=wp.vec2, device=d)
         self.p_values = wp.zeros(len(self._pressure), dtype=float, device=d)
         gx = np.array([self.probes[k].x for k in self._gauges], dtype=np.float32)
         self.gauge_x = wp.array(gx, dtype=float, device=d)
@@ -86,13 +89,14 @@ class ProbeSet:
         if self._pressure:
             wp.launch(kp.sample_pressure, dim=len(self._pressure),
                       inputs=[solver.grid.id, state.x, state.p, m.kind, solver.row_type, m.dummy_wall,
-                              self.probe_x, off, m.params],
+                              m.side_tag, m.thin_plate_array, self.probe_x, off, m.params],
                       outputs=[self.p_values], device=d)
             for k, val in zip(self._pressure, self.p_values.numpy()):
                 out[k] = float(val)
         if self._gauges:
             wp.launch(kp.sample_fluid_fraction, dim=(len(self._gauges), self.gauge_points),
-                      inputs=[solver.grid.id, state.x, self.gauge_x, 0.0, self.gauge_dy, off, m.params],
+                      inputs=[solver.grid.id, state.x, self.gauge_x, m.thin_plate_array, 0.0, self.gauge_dy, off,
+                              m.params],
                       outputs=[self.fraction], device=d)
             for k, f in zip(self._gauges, self.fraction.numpy()):
                 out[k] = surface_height(f, self.gauge_dy)

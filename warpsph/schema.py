@@ -109,7 +109,7 @@ class _Probe(_Table, tag_field="kind"):
 
 class PressureProbe(_Probe, tag="pressure"):
     """[[probes]] kind="pressure": gauge pressure [Pa] at a point of the tank (NaN with no fluid near)."""
-    position: Annotated[Vec2, Meta(description="point of the tank [m] (tank frame)")]
+    position: Annotated[Vec2, Meta(description="point of the tank [m] (tank frame); beside a thin plate it reads its own side (on a plate of no thickness: the +x or +y side)")]
 
 
 class WaveGauge(_Probe, tag="wave_gauge"):

@@ -39,12 +39,14 @@ class VolumeMonitor:
         self.s0 = None
         self.level0 = None
 
-    def mean_inner_sum(self, state) -> float:
-        """<s_i> over the inner fluid rows (row types of the last step; the solver's grid must hold state.x)."""
+    def mean_inner_sum(self, state, offset: float = 0.0) -> float:
+        """<s_i> over the inner fluid rows (row types of the last step; the solver's grid must hold state.x;
+        offset: the tank's displacement [m], for the thin plates' sight lines)."""
         m, so = self.model, self.solver
         self.sums.zero_()
         wp.launch(diagnostics.sum_inner_kernel_sums, dim=m.n_fluid,
-                  inputs=[so.grid.id, state.x, m.kind, so.row_type, m.dummy_wall, m.params],
+                  inputs=[so.grid.id, state.x, m.kind, so.row_type, m.dummy_wall, m.side_tag, m.thin_plate_array,
+                          wp.vec2(offset, 0.0), m.params],
                   outputs=[self.sums], device=m.device)
         s, n = self.sums.numpy()
         return float(s / n) if n > 0 else math.nan
@@ -53,14 +55,15 @@ class VolumeMonitor:
         """Mean surface height [m] over the stations (tank frame); the solver's grid must hold state.x."""
         m = self.model
         wp.launch(kp.sample_fluid_fraction, dim=self.fraction.shape,
-                  inputs=[self.solver.grid.id, state.x, self.station_x, 0.0, self.dy, wp.vec2(offset, 0.0), m.params],
+                  inputs=[self.solver.grid.id, state.x, self.station_x, m.thin_plate_array, 0.0, self.dy,
+                          wp.vec2(offset, 0.0), m.params],
                   outputs=[self.fraction], device=m.device)
         levels = np.array([surface_height(f, self.dy) for f in self.fraction.numpy()])
         return float(np.nanmean(levels)) if np.isfinite(levels).any() else math.nan
 
     def measure(self, state, offset: float = 0.0) -> dict:
         """{"area_drift", "level_drift", "mean_level" [m]}; the first call sets the reference (t = 0)."""
-        s, level = self.mean_inner_sum(state), self.mean_level(state, offset)
+        s, level = self.mean_inner_sum(state, offset), self.mean_level(state, offset)
         if self.s0 is None:
             self.s0, self.level0 = s, level
         return {"area_drift": self.s0 / s - 1.0 if s > 0 else math.nan,

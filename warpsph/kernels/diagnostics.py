@@ -4,6 +4,7 @@ tank, collapsed pairs."""
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w, neighbor
+from .neighbors import ThinPlate, in_sight
 
 wp.set_module_options({"enable_backward": False})
 
@@ -71,14 +72,18 @@ def sum_inner_kernel_sums(
     kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
     dummy_wall: wp.array(dtype=wp.int32),
+    side_tag: wp.array(dtype=wp.int32),
+    plates: wp.array(dtype=ThinPlate),
+    offset: wp.vec2,
     params: SPHParams,
     # outputs
     sums: wp.array(dtype=float),
 ):
-    """sums[0] += s_i = sum_j V_j W_ij (j not air, i itself included), sums[1] += 1, over the inner
-    fluid rows (row_type ROW_UNKNOWN: a full support of fluid and submerged walls). Launch over the
-    fluid; sums (2,) zeroed before; grid: a hash grid of the current positions (cell width h). s_i is
-    the particles' number density times V: its mean falls as the fluid spreads over more area."""
+    """sums[0] += s_i = sum_j V_j W_ij (j not air and in sight past thin plates, i itself included),
+    sums[1] += 1, over the inner fluid rows (row_type ROW_UNKNOWN: a full support of fluid and
+    submerged walls). Launch over the fluid; sums (2,) zeroed before; grid: a hash grid of the
+    current positions (cell width h); offset: the tank's displacement [m]. s_i is the particles'
+    number density times V: its mean falls as the fluid spreads over more area."""
     i = wp.tid()
     if row_type[i] != ROW_UNKNOWN:
         return
@@ -86,6 +91,8 @@ def sum_inner_kernel_sums(
     s = float(0.0)
     for j in wp.hash_grid_query(grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
         if is_air(j, kind, row_type, dummy_wall, params):
+            continue
+        if not in_sight(x_i - offset, 0, x[j] - offset, side_tag[j], plates):
             continue
         r_ij = wp.length(x_i - x[j])
         if r_ij < params.h:

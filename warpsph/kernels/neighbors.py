@@ -68,7 +68,8 @@ class ThinPlate:
 
 @wp.func
 def crosses(a: wp.vec2, b: wp.vec2, r: wp.vec4):
-    """Whether the segment a-b [m] meets the rectangle r = (x0, y0, x1, y1) (which may have no width)."""
+    """Whether the segment a-b [m] meets the rectangle r = (x0, y0, x1, y1) (which may have no width)
+    past its start."""
     t0 = float(0.0)
     t1 = float(1.0)
     d = b - a
@@ -89,7 +90,7 @@ def crosses(a: wp.vec2, b: wp.vec2, r: wp.vec4):
             t1 = wp.min(t1, tb)
             if t0 > t1:
                 return False
-    return True
+    return t1 > 1.0e-6  # touching it only where the segment starts (a probe on a face) is no crossing
 
 
 @wp.func

@@ -4,6 +4,7 @@ wall forces."""
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w
+from .neighbors import ThinPlate, in_sight
 
 wp.set_module_options({"enable_backward": False})
 
@@ -16,6 +17,8 @@ def sample_pressure(
     kind: wp.array(dtype=wp.int32),
     row_type: wp.array(dtype=wp.int32),
     dummy_wall: wp.array(dtype=wp.int32),
+    side_tag: wp.array(dtype=wp.int32),
+    plates: wp.array(dtype=ThinPlate),
     probe_x: wp.array(dtype=wp.vec2),
     offset: wp.vec2,
     params: SPHParams,
@@ -25,8 +28,9 @@ def sample_pressure(
     """Shepard-interpolated pressure at each probe point [Pa] (probe_x in the tank frame [m]).
 
     Fluid and submerged wall and dummy particles take part (a point on a wall is then at the centre
-    of a symmetric support, and a linear field is read without bias); NaN when fluid covers less
-    than 10 % of the kernel support there (no fluid near the probe).
+    of a symmetric support, and a linear field is read without bias), those the point sees past
+    thin plates (neighbors.in_sight: its own side's); NaN when fluid covers less than 10 % of the
+    kernel support there (no fluid near the probe).
     """
     k = wp.tid()
     q = probe_x[k] + offset
@@ -36,7 +40,8 @@ def sample_pressure(
     fluid = float(0.0)
     for j in wp.hash_grid_query(grid, q3, params.h):
         r = wp.length(q - x[j])
-        if r < params.h and not is_air(j, kind, row_type, dummy_wall, params):
+        if r < params.h and not is_air(j, kind, row_type, dummy_wall, params) and in_sight(
+                probe_x[k], 0, x[j] - offset, side_tag[j], plates):
             w = params.vol * kernel_w(r, params.h, params.w0)
             num += w * p[j]
             den += w
@@ -53,6 +58,7 @@ def sample_fluid_fraction(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec2),
     gauge_x: wp.array(dtype=float),
+    plates: wp.array(dtype=ThinPlate),
     y0: float,
     dy: float,
     offset: wp.vec2,
@@ -61,13 +67,14 @@ def sample_fluid_fraction(
     fraction: wp.array2d(dtype=float),
 ):
     """Wave gauges: the fluid's kernel sum sum_j V_j W(q - x_j) [-] at points q = (gauge_x, y0 + k dy)
-    of each gauge line (tank frame [m]); launch dim (n_gauges, n_points). About 1 in the water, 1/2 on
-    a flat surface, below 0.35 around a lone drop."""
+    of each gauge line (tank frame [m]), the fluid in sight past thin plates; launch dim (n_gauges,
+    n_points). About 1 in the water, 1/2 on a flat surface, below 0.35 around a lone drop."""
     g, k = wp.tid()
-    q = wp.vec2(gauge_x[g], y0 + float(k) * dy) + offset
+    q_t = wp.vec2(gauge_x[g], y0 + float(k) * dy)
+    q = q_t + offset
     s = float(0.0)
     for j in wp.hash_grid_query(grid, wp.vec3(q[0], q[1], 0.0), params.h):
-        if j < params.n_fluid:
+        if j < params.n_fluid and in_sight(q_t, 0, x[j] - offset, 0, plates):
             r = wp.length(q - x[j])
             if r < params.h:
                 s += params.vol * kernel_w(r, params.h, params.w0)
