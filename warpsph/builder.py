@@ -86,11 +86,10 @@ class ThinPlate:
     """A baffle thinner than the rows its faces need (config.baffle_min_rows): each side s gets its
     own wall and dummy particles, those of a baffle config.baffle_min_rows spacings thick whose face
     is the plate's face on that side, reaching on past the plate's ends as deep as the dummies go
-    (into the tank wall it stands on; past a free end: the shadow the end casts) (``virtual[s]``;
-    ``hide[s]`` the same region, the particles kept). A particle
-    sees them where the plate stands between them; sight lines between ordinary particles may not
-    cross ``block`` (the plate, reaching into that wall the same way): kernels.neighbors.in_sight.
-    Rectangles (x0, y0, x1, y1) [m], tank frame.
+    (into the tank wall it stands on; past a free end: the shadow the end casts): ``virtual[s]``. A
+    particle sees them where the plate stands between them; sight lines between ordinary particles
+    may not cross ``block`` (the plate, reaching into the wall it stands on the same way):
+    kernels.neighbors.in_sight. Rectangles (x0, y0, x1, y1) [m], tank frame.
 
     baffle: its index in [[baffles]]; rect: the plate (snapped; x0 == x1 or y0 == y1 for zero
     thickness); axis: 0 if thin along x (a vertical plate), 1 along y; mid: the plate's mid-line on
@@ -101,7 +100,6 @@ class ThinPlate:
     axis: int
     mid: float
     virtual: tuple
-    hide: tuple
     block: tuple
 
 
@@ -121,24 +119,22 @@ def thin_plates(case) -> list[ThinPlate]:
             continue
         axis = 0 if w <= h else 1
         lo, hi = (x0, x1) if axis == 0 else (y0, y1)
-        sides = [(lo, lo + t_min), (hi - t_min, hi)]  # the block of each side: its face, then inwards
-        virtual, hide = [], []
-        for a, c in sides:
-            v = (a, y0, c, y1) if axis == 0 else (x0, a, x1, c)
-            e = list(v)  # into the tank wall it touches, as deep as the dummies go
-            k0, k1 = (1, 3) if axis == 0 else (0, 2)
-            e[k0] -= reach  # into the tank wall it stands on, and past a free end: a particle beside the
-            e[k1] += reach  # end sees the plate's shadow there (measured: a hole let the shift pull it in)
-            v = tuple(e)
-            virtual.append(v)
-            hide.append(tuple(e))
-        blk = [x0, y0, x1, y1]
+        # each side's block: its face, then inwards; along the plate, past both ends by the dummies'
+        # depth (into the wall it stands on; past a free end, where a particle beside the end sees
+        # the plate's shadow: measured, a hole there let the shift pull the fluid in)
         k0, k1 = (1, 3) if axis == 0 else (0, 2)
-        if y0 <= 1e-9 * dx if axis == 0 else x0 <= 1e-9 * dx:
+        virtual = []
+        for a, c in [(lo, lo + t_min), (hi - t_min, hi)]:
+            v = [a, y0, c, y1] if axis == 0 else [x0, a, x1, c]
+            v[k0] -= reach
+            v[k1] += reach
+            virtual.append(tuple(v))
+        blk = [x0, y0, x1, y1]  # sight lines: the plate, and on into a tank wall it touches
+        if blk[k0] <= 1e-9 * dx:
             blk[k0] -= reach
-        if y1 >= H - 1e-9 * dx if axis == 0 else x1 >= L - 1e-9 * dx:
+        if blk[k1] >= (H if axis == 0 else L) - 1e-9 * dx:
             blk[k1] += reach
-        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(hide), tuple(blk)))
+        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk)))
     return out
 
 
@@ -294,13 +290,13 @@ def wall_faces(walls: np.ndarray, fluid_domain: np.ndarray, dx: float, rects) ->
 
 def _side_set(case, nx, ny, rows, dx, thick, plate: ThinPlate, side: int, closed: bool):
     """Wall and dummy cells of one side of a thin plate: the solid layout of the tank with the
-    side's virtual block (ThinPlate.virtual) in place of the plate, the cells inside its ``hide``
-    region. Returns (walls, dummies, the wall cell of each dummy, normals, faces, groups)."""
-    rects = list(thick)
-    groups = [r for r in baffle_rectangles(case)]
-    groups[plate.baffle] = plate.virtual[side]
-    cells, depth, partner, domain = solid_layout(nx, ny, rows, dx, rects + [plate.virtual[side]], closed)
-    keep = _inside(cells, dx, plate.hide[side])
+    side's virtual block (ThinPlate.virtual) in place of the plate, the cells inside that block.
+    Returns (walls, dummies, the wall cell of each dummy, normals, faces, groups, wall_wet)."""
+    block = plate.virtual[side]
+    groups = list(baffle_rectangles(case))
+    groups[plate.baffle] = block
+    cells, depth, partner, domain = solid_layout(nx, ny, rows, dx, list(thick) + [block], closed)
+    keep = _inside(cells, dx, block)
     cells, depth, partner = cells[keep], depth[keep], partner[keep]
     walls, dummies, partner = cells[depth == 1], cells[depth > 1], partner[depth > 1]
     normal = wall_normals(walls, domain)
