@@ -175,8 +175,9 @@ class HorizontalBaffle(_Baffle, tag="horizontal"):
 
 
 class PlateBaffle(_Baffle, tag="plate"):
-    """[[baffles]] kind="plate": any rectangle [min, max]. Baffles are wall and dummy particles moving with
-    the tank; no fluid is seeded inside; one that does not fit the tank is an error."""
+    """[[baffles]] kind="plate": any rectangle [min, max], or a segment (min and max equal in x or in y: a
+    plate of no thickness). Baffles are wall and dummy particles moving with the tank; no fluid is
+    seeded inside; one that does not fit the tank is an error."""
     min: Annotated[Vec2, Meta(description="lower-left corner [m]")]
     max: Annotated[Vec2, Meta(description="upper-right corner [m]")]
 
