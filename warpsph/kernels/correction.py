@@ -111,6 +111,18 @@ def collide_and_drift(
     x_new[i] = x_i + d * v_new
 
 
+@wp.func
+def count_contacts(contacts: wp.array(dtype=wp.int32), hit: int, escaped: int, inner: bool):
+    """The backstop's counts: contacts[0] put back, contacts[1] of them inner fluid, contacts[2]
+    through a wall."""
+    if escaped != 0:
+        wp.atomic_add(contacts, 2, 1)
+    if hit != 0:
+        wp.atomic_add(contacts, 0, 1)
+        if inner:
+            wp.atomic_add(contacts, 1, 1)
+
+
 @wp.kernel
 def keep_inside_tank(
     row_type: wp.array(dtype=wp.int32),
@@ -200,12 +212,7 @@ def keep_inside_tank(
                     hit = 1
     x_new[i] = q + tank_offset[0]
     v[i] = u + w
-    if escaped != 0:
-        wp.atomic_add(contacts, 2, 1)
-    if hit != 0:
-        wp.atomic_add(contacts, 0, 1)
-        if row_type[i] == ROW_UNKNOWN:
-            wp.atomic_add(contacts, 1, 1)
+    count_contacts(contacts, hit, escaped, row_type[i] == ROW_UNKNOWN)
 
 
 @wp.kernel
@@ -278,9 +285,4 @@ def keep_off_thin_plates(
                         hit = 1
     x_new[i] = q + o
     v[i] = u + w
-    if escaped != 0:
-        wp.atomic_add(contacts, 2, 1)
-    if hit != 0:
-        wp.atomic_add(contacts, 0, 1)
-        if row_type[i] == ROW_UNKNOWN:
-            wp.atomic_add(contacts, 1, 1)
+    count_contacts(contacts, hit, escaped, row_type[i] == ROW_UNKNOWN)
