@@ -19,8 +19,9 @@
 # `last` (about 5 minutes): the 1M step and the 5 mm run alone.
 # `first` (about 7 minutes): the headline figures alone (HEAD at 10k, 100k, 1M and 4M, the 5 mm run
 # against real time, the dam break), for a lease with little device time left.
-# `study` (about 4 minutes): the seven-case baffle study at 10 mm (STUDY_DX), 20 periods, one case at a time
-# (study_log.txt, study.tgz: the runs' summaries and probes, study_records.jsonl).
+# `study` (about 4 minutes): the seven-case baffle study at 10 mm (STUDY_DX: one or more spacings), 20 periods,
+# one case at a time (study_log.txt, study.tgz: the runs' summaries and probes, study_records.jsonl); each run
+# checkpoints every period, so a call cut by STUDY_S is taken up by the next call on the warm machine.
 # `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
 # rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
@@ -91,11 +92,11 @@ elif [ "$mode" = study ]; then
   start=$(date +%s)
   # STUDY_CASES (cases/paper), STUDY_DX (default 0.01), STUDY_JOBS (1), STUDY_SET (more --set options, e.g. "--set motion.ramp=0")
   (cd "$R/.devnew" && timeout "${STUDY_S:-300}" python3 -m warpsph study "${STUDY_CASES:-cases/paper}" --device "$DEV" \
-     --jobs "${STUDY_JOBS:-1}" --spacing "${STUDY_DX:-0.01}" --runs /tmp/study_runs --out /tmp/study_runs/report \
+     --jobs "${STUDY_JOBS:-1}" --spacing ${STUDY_DX:-0.01} --checkpoint-interval 1.404 --runs /tmp/study_runs --out /tmp/study_runs/report \
      --set output.snapshot_interval=8.53632 --set output.walls=false ${STUDY_SET:-}) > "$O/study_log.txt" 2>&1
   echo "study dx=${STUDY_DX:-0.01} jobs=${STUDY_JOBS:-1} set=${STUDY_SET:-} rc=$? wall $(( $(date +%s) - start )) s" >> "$O/study_log.txt"
-  for p in $(pgrep -f "m warpsph run .*cases/paper/"); do kill "$p"; done  # runs a cut study left (never the caller)
-  sleep 1; tar czf "$O/study.tgz" --exclude=snapshots -C /tmp study_runs
+  for p in $(pgrep -f "m warpsph run .*(cases/paper/|--resume /tmp/study_runs)"); do kill "$p"; done  # a cut study's runs
+  sleep 1; tar czf "$O/study.tgz" --exclude=snapshots --exclude=checkpoint.npz -C /tmp study_runs
 elif [ "$mode" = 4m ]; then
   b step_sloshing_4M_ramp .devnew 70 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
     --set motion.ramp=1.404 --label "4M, smooth start"

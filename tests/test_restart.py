@@ -65,3 +65,29 @@ def test_ctrl_c_writes_checkpoint_and_exits(tmp_path):
     import json
 
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_a_cut_study_run_goes_on_from_its_checkpoint(tmp_path):
+    """`warpsph study --checkpoint-interval`: a run cut short (its worker killed, the study's time limit)
+    resumes from its checkpoint when the study is run again, and ends as one that ran through."""
+    from warpsph.study import run_one
+
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY.replace("end = 0.05", "end = 0.2"))
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    dx = 0.025  # the tiny case's own
+    r_ref = run_one(str(case), str(ref), dx, None, "cpu", [], 0.05)
+    assert r_ref["code"] == 0 and not r_ref["resumed"]
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    proc = subprocess.Popen([sys.executable, "-m", "warpsph", "run", str(case), "--device", "cpu", "--out", str(cut),
+                             "--quiet", "--set", f"particles.spacing={dx}", "--checkpoint-interval", "0.05"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not (cut / "checkpoint.npz").exists():
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed: make the case longer"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    r = run_one(str(case), str(cut), dx, None, "cpu", [], 0.05)
+    assert r["code"] == 0 and r["resumed"]
+    assert (cut / "probes.csv").read_text() == (ref / "probes.csv").read_text()

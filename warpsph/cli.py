@@ -62,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--out", default="docs", help="where the figures and table go (default docs)")
     st.add_argument("--window-start", type=float, default=5.0, metavar="PERIODS",
                     help="fluctuation window starts after this many forcing periods (default 5)")
+    st.add_argument("--checkpoint-interval", type=float, default=0.0, metavar="SECONDS",
+                    help="each run writes a checkpoint this often [s simulated]; a cut run then goes on "
+                    "from it when the study is run again (default 0: a cut run starts over)")
     st.add_argument("--report-only", action="store_true", help="no runs: figures and table from RUNS as they are")
     st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
     from .charts.command import add_chart_parser
@@ -176,13 +179,16 @@ def _study(args) -> int:
 
     if args.jobs < 1:
         raise CaseError(f"--jobs = {args.jobs}: must be >= 1")
+    if args.checkpoint_interval < 0:
+        raise CaseError(f"--checkpoint-interval = {args.checkpoint_interval}: must be >= 0")
     if not os.path.isdir(args.cases_dir):
         raise CaseError(f"{args.cases_dir}: not a folder of case files")
     if not args.report_only:
         if args.device == "cuda":
             _device("cuda")
         run_study(args.cases_dir, args.runs, args.spacing, args.end, args.device, args.jobs, args.overrides,
-                  log=lambda m: print(m, file=sys.stderr, flush=True), scheduler=args.scheduler)
+                  log=lambda m: print(m, file=sys.stderr, flush=True), scheduler=args.scheduler,
+                  checkpoint_interval=args.checkpoint_interval)
     rep = write_report(args.runs, args.out, window_start=args.window_start * PERIOD)
     print(rep["table"])
     for f in rep["files"]:

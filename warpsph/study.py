@@ -52,12 +52,22 @@ def _done(out: str, end: float) -> bool:
     return status in ("completed", "unstable") and abs(resolved_end - end) < 1e-9
 
 
-def run_one(case_file: str, out: str, dx: float, end: float | None, device: str, extra: list[str]) -> dict:
-    """Run one case in a subprocess; returns its record {case, spacing, out, code, wall_s, worker}."""
-    sets = [f"particles.spacing={dx}"] + ([f"time.end={end}"] if end else []) + list(extra)
-    cmd = [sys.executable, "-m", "warpsph", "run", case_file, "--out", out, "--quiet", "--device", device]
-    for s in sets:
-        cmd += ["--set", s]
+def run_one(case_file: str, out: str, dx: float, end: float | None, device: str, extra: list[str],
+            checkpoint_interval: float = 0.0) -> dict:
+    """Run one case in a subprocess; returns its record {case, spacing, out, code, wall_s, worker,
+    resumed}. A run that left a checkpoint in ``out`` (cut by a time limit, a killed worker) goes on
+    from it; ``checkpoint_interval`` > 0 [s of simulated time] makes the run write one that often."""
+    resumed = os.path.exists(os.path.join(out, "checkpoint.npz")) and \
+        os.path.exists(os.path.join(out, "case.resolved.toml"))
+    if resumed:
+        cmd = [sys.executable, "-m", "warpsph", "run", "--resume", out, "--quiet", "--device", device]
+    else:
+        sets = [f"particles.spacing={dx}"] + ([f"time.end={end}"] if end else []) + list(extra)
+        cmd = [sys.executable, "-m", "warpsph", "run", case_file, "--out", out, "--quiet", "--device", device]
+        for s in sets:
+            cmd += ["--set", s]
+    if checkpoint_interval > 0:
+        cmd += ["--checkpoint-interval", f"{checkpoint_interval:g}"]
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     with open(os.path.join(out, "run.log"), "w") as log:
@@ -65,12 +75,12 @@ def run_one(case_file: str, out: str, dx: float, end: float | None, device: str,
                                preexec_fn=sweeps.child_setup())
     return {"case": os.path.basename(case_file)[:-5], "spacing": dx, "out": out, "code": code,
             "wall_s": time.perf_counter() - t0, "worker": f"{os.uname().nodename}:{os.getpid()}",
-            "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES")}
+            "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES"), "resumed": resumed}
 
 
 def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float | None, device: str,
               jobs: int, extra: list[str], log=print, scheduler: str | None = None,
-              gpus: list[str] | None = None) -> list[dict]:
+              gpus: list[str] | None = None, checkpoint_interval: float = 0.0) -> list[dict]:
     """Run every case at every spacing as Dask tasks: on the cluster at ``scheduler``; on CUDA with
     several GPUs (``gpus``, default ``sweeps.visible_gpus()``) one local worker per GPU, pinned to it;
     else ``jobs`` local workers. Skip those already completed; return the records of the runs made."""
@@ -96,7 +106,8 @@ def run_study(cases_dir: str, runs_dir: str, spacings: list[float], end: float |
     client, cluster = sweeps.client(jobs, scheduler, log, "warpsph study", gpus=gpus)
     results = []
     try:
-        tasks = [client.submit(run_one, f, out, dx, end, device, list(extra), pure=False, key=f"warpsph-run-{out}")
+        tasks = [client.submit(run_one, f, out, dx, end, device, list(extra), checkpoint_interval,
+                               pure=False, key=f"warpsph-run-{out}")
                  for f, out, dx in todo]
         for fut in as_completed(tasks):
             r = fut.result()
