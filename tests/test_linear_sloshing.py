@@ -130,10 +130,11 @@ def test_free_standing_wave_period(wp):
 
 
 @pytest.mark.xfail(strict=True, reason="solver: the free wave gains energy (the fluid's centre of mass rises "
-                   "0.25 mm/s, the whole column stretching by 0.3 %/s) and blows up near the left wall after "
-                   "3.4 periods (t = 2.5 s: a particle one row under the surface crosses the div r threshold, "
-                   "its p drops from 131 to 49 Pa and its neighbours rush in); measured 2026-12-15: decay "
-                   "-5.0 % a period over 2.2 periods, -1.6 % over 3")
+                   "0.25 mm/s, the whole column stretching by 0.3 %/s) and blows up near a wall after "
+                   "3.4 periods; measured 2026-12-15: decay -5.0 % a period over 2.2 periods, -1.6 % over 3. "
+                   "The cause: the backstop's clip of the wall-ward velocity within dx/2 of a wall, where the "
+                   "first row sits (without it the wave keeps its energy and volume at 1 and 0.3 ms; it stays "
+                   "because violent flows crowd onto the walls without it: docs/time_step.md, docs/walls.md)")
 def test_free_standing_wave_six_periods(wp):
     """The same wave for 6 periods: it runs, and loses what viscosity takes, within 1.5 % a period."""
     r = free_wave(0.01, 0.005, periods=6.0)
