@@ -27,7 +27,7 @@ def ko_data():
 
 def run(turbulence: str, spacing: float, device: str) -> dict:
     from warpsph.config import load_case
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     case = load_case(os.path.join(ROOT, "cases", "dam_break.toml"),
                      [f"solver.turbulence={turbulence}", f"particles.spacing={spacing}", "output.snapshots=false"])

@@ -23,7 +23,7 @@ import numpy as np
 def run_on(case, device: str, end: float) -> dict:
     import warp as wp
 
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     sim = Simulation(case, device)
     times = np.arange(0.0, end + 1e-12, case.time.output_interval)

@@ -156,7 +156,7 @@ def base_case(spacing: float, end: float, output_interval: float, dt_max: float 
 
 def _record(sim, t_out, names) -> tuple[dict, str]:
     """Probe columns at the times t_out, up to the end or a guard stop (then its diagnosis)."""
-    from warpsph.runner import Unstable
+    from warpsph.simulation import Unstable
 
     rows, stop = [], ""
     try:
@@ -178,7 +178,7 @@ def free_wave(spacing: float = 0.01, amplitude: float = 0.005, periods: float = 
     period_fit: the cosine c + a cos(w t) + b sin(w t) fitted with w free; period_zero_crossings:
     between the first and last crossings of the fitted mean c."""
     from warpsph.config import case_from_dict
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     w1 = natural_frequency(1)
     end, out = periods * 2 * math.pi / w1, 0.01
@@ -221,7 +221,7 @@ def sway(spacing: float = 0.01, amplitude: float = 0.01, period_ratio: float = 2
     it ("amplitude"); the plain fit c + a sin + b cos ("amplitude_plain") and the one with the drift
     but no free mode ("amplitude_trend") are reported beside it."""
     from warpsph.config import case_from_dict
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     w1 = natural_frequency(1)
     period = period_ratio * 2 * math.pi / w1

@@ -80,7 +80,7 @@ def measure(case_name: str, size: int, device, steps: int, warmup: int, stage_st
             graph: bool = True, grid_dims: str = "", overrides=()) -> dict:
     """One case at one size: the record of a run (see the module docstring)."""
     from warpsph.config import load_case
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     from .floor import LaunchCounter, count_launches, ppe_iteration_flops
     from .stages import staged_steps, time_ppe_iterations
@@ -177,7 +177,7 @@ def staged_steps_plain(sim) -> None:
 def check_graph(case_name: str, size: int, device, steps: int, overrides=()) -> dict:
     """The captured step against the plain one: the same case, the same steps, both on device."""
     from warpsph.config import load_case
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     path = os.path.join(ROOT, CASES[case_name])
     case = load_case(path, [f"particles.spacing={spacing_for(load_case(path), size)}", *CASE_OVERRIDES[case_name],

@@ -172,7 +172,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     the time of the last output reached and the wall time [s] (build and kernel loading included).
     ``progress(sim, values)``, if given, is called at each output time (the command line prints a line)."""
     from warpsph.config import case_from_dict
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     t0 = time.perf_counter()
     case = case_from_dict(copy.deepcopy(d))

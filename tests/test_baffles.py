@@ -36,7 +36,7 @@ def test_layout_around_a_vertical_baffle(wp):
 
 @pytest.mark.parametrize("t", [0.0, 0.1])  # thin plates (the default), four spacings
 def test_still_water_beside_baffles(wp, t):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
                      baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15, "thickness": t},
@@ -103,7 +103,7 @@ def test_a_baffle_holds_two_levels_apart(wp, rows):
     seeing its own walls: with both sides' walls in sight the far face's pressure reaches through
     (measured: the fluid crosses a plate of no thickness and the force falls from 147 to -102 N/m
     in 0.2 s)."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     dx = 0.0125
     x_b = 0.2 + (dx / 2 if rows % 2 else 0.0)  # an odd count of spacings: the centre on a cell's
@@ -169,7 +169,7 @@ def test_no_fluid_through_a_thin_plate_in_a_sloshing_run(wp):
     import os
 
     from warpsph.config import load_case
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     here = os.path.dirname(__file__)
     case = load_case(os.path.join(here, "..", "cases", "paper", "vertical_D050.toml"),

@@ -13,7 +13,7 @@ pytestmark = pytest.mark.cuda
 def test_cuda_matches_cpu(wp, preconditioner):
     """Both preconditioners (multigrid: tile sums, capture_if and the one-thread coarsest solve in the
     captured step on CUDA) and CUDA's slot-major lists give the CPU's physics."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.3]}], solver={"preconditioner": preconditioner},
                      probes=[{"name": "front", "kind": "front"},

@@ -30,7 +30,7 @@ def _ko():
 
 def _front(cfl: float, t_end: float):
     from warpsph.config import load_case
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = load_case(os.path.join(ROOT, "cases", "dam_break.toml"),
                      ["particles.spacing=0.0073", "output.snapshots=false", f"time.cfl={cfl}"])

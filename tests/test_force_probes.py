@@ -46,7 +46,7 @@ def _forces(sim):
 
 
 def test_hydrostatic_forces_on_the_tank(wp):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(time={"end": 1.0, "output_interval": 0.5}, probes=[
         {"name": "tank", "kind": "force"},
@@ -72,7 +72,7 @@ def test_hydrostatic_forces_on_the_tank(wp):
 @pytest.mark.parametrize("t", [0.0, DX, 4 * DX])
 def test_vertical_baffle_in_still_water(wp, t):
     """Equal depths both sides: no net horizontal force. On top of it (y = D), rho g (H - D) t."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     D = 0.15
     case = make_case(time={"end": 1.0, "output_interval": 0.5},

@@ -38,7 +38,7 @@ def test_wendland_integrates_to_one(wp):
 
 
 def _geometry(case):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     sim = Simulation(case, "cpu")
     return sim
@@ -138,7 +138,7 @@ def test_density_term_targets_each_particles_own_start(wp):
     """With the density term on, its target is each inner particle's kernel sum in the layout it
     starts from: a lattice's value on a lattice start; on a stretched start (a wave's crest), the
     stretched columns' own lower sums, so the term does not flatten the wave it was given."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     tank = {"length": 0.4, "height": 0.3}
     fluid = [{"min": [0.0, 0.0], "max": [0.4, 0.2]}]

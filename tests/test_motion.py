@@ -31,7 +31,7 @@ def test_tank_frame_matches_inertial_frame(wp):
     0.5 s ramp, 2 s: right-wall pressure and a wave gauge, the two frames side by side, every 0.05 s.
     Measured (CPU): rms 1.2 % of the 305 Pa swing apart; single samples differ by up to 7 % where the
     pressure noise of one run spikes; gauges 0.1 mm apart. Bounds: rms 2 %, max 10 %, gauges dx / 10."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     result = {}
     for frame in ("inertial", "tank"):
@@ -56,7 +56,7 @@ def test_tank_frame_matches_inertial_frame(wp):
 
 
 def _run_displaced(motion, end=0.5, table_rows=None, tmp_path=None):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     if table_rows is not None:
         path = tmp_path / "motion.csv"

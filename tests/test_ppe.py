@@ -10,7 +10,7 @@ DAM = {"min": [0.0, 0.0], "max": [0.2, 0.3]}  # a column with a free side: not h
 
 
 def _assembled(pressure, tol=1e-5, max_iterations=2000, preconditioner="jacobi", spacing=None):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     extra = {} if spacing is None else {"particles": {"spacing": spacing}}
     case = make_case(fluid=[DAM], solver={"pressure": pressure, "tolerance": tol, "max_iterations": max_iterations,
@@ -69,7 +69,7 @@ def test_solver_reaches_tolerance(wp, pressure):
 def test_jacobi_and_cg_agree(wp):
     """Ten steps of a collapsing column from the hydrostatic start: the two solvers, on their two
     Laplacians (pair-averaged B for CG, the paper's B_i for Jacobi), give one pressure field."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     result = {}
     for name in ("cg", "jacobi"):

@@ -8,7 +8,7 @@ from conftest import make_case
 
 
 def _jittered_still_tank(**solver):
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     case = make_case(particles={"spacing": 0.025}, solver=solver, time={"end": 0.5, "output_interval": 0.05})
     sim = Simulation(case, "cpu")
@@ -54,7 +54,7 @@ def test_collisions_keep_momentum_and_stop_closing(wp):
     import warp as wp_
 
     from warpsph.kernels.correction import collide_and_drift
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(solver={"collision_distance": 0.5, "collision_restitution": 0.2})
     sim = Simulation(case, "cpu")

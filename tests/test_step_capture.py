@@ -14,7 +14,7 @@ SWAY = {"kind": "sine", "amplitude": 0.01, "period": 0.8}
 
 
 def _run(use_graph: bool, frame: str = "inertial", preconditioner: str = "auto"):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.2]}], motion={**SWAY, "frame": frame},
                      particles={"spacing": 0.04}, solver={"preconditioner": preconditioner})
@@ -45,7 +45,7 @@ def test_captured_step_in_the_tank_frame(wp):
 
 def test_chunk_log_counts_each_step(wp):
     """The log read after a chunk gives each step's iterations, as solving step by step does."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.3]}], particles={"spacing": 0.04})
     a, b = Simulation(case, "cpu"), Simulation(case, "cpu")
@@ -64,7 +64,7 @@ def test_chunk_log_counts_each_step(wp):
 def test_slot_major_neighbour_lists_give_the_same_step(wp):
     """The GPU's neighbour layout (slot k of every particle together) gives the CPU layout's numbers
     bit for bit: the same pairs summed in the same order, only stored elsewhere."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     out = {}
     for layout in ("particle", "slot"):

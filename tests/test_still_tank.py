@@ -22,7 +22,7 @@ HEIGHTS = (0.1, 0.3, 0.5, 0.7, 0.8)
 
 @pytest.mark.parametrize("dx, closed", [(0.025, False), (0.02, True), (0.0125, False)])
 def test_still_tank_stays_hydrostatic_and_still(wp, dx, closed):
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = make_case(
         time={"end": 1.0, "output_interval": 0.5},

@@ -97,7 +97,7 @@ def _wall_fluctuation(name: str, dx: float = 0.02, periods: int = 3) -> float:
     """The paper's case ``name`` run for three periods at dx (its impulsive start): the wall probe's
     fluctuation amplitude over the second and third [Pa] (the study's measure: samples with no fluid
     at the probe, NaN, are left out; at most a tenth of them)."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     case = load_case(os.path.join(PAPER, f"{name}.toml"),
                      [f"particles.spacing={dx}", "output.snapshots=false", f"time.end={periods * PERIOD}"])

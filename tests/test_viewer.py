@@ -78,7 +78,7 @@ def test_kernel_maps_known_values_to_known_colours(wp):
 def test_device_colours_match_the_host_reference(wp):
     """The live frame (device) and playback (host) colour a real state alike, auto range included."""
     from viewer.frames import FrameRenderer
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     sim = Simulation(make_case(motion={"kind": "sine", "amplitude": 0.02, "period": 0.8}), "cpu")
     sim.advance(0.05)

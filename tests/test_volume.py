@@ -11,7 +11,7 @@ from conftest import make_case
 def test_still_tank_keeps_its_volume_and_the_measure_sees_a_squeeze(wp):
     """Still water for 1 s: both drifts under 0.1 % (measured: 1e-7 and 0). Then the fluid squeezed
     by 2 % in height: the measures read it (-1.8 %, -1.9 %), so they can fail."""
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     sim = Simulation(make_case(time={"end": 1.0, "output_interval": 0.5}), "cpu")
     assert sim.volume_last["area_drift"] == 0.0 and sim.volume_last["level_drift"] == 0.0

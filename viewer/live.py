@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from warpsph.runner import RestartRequested
+from warpsph.simulation import RestartRequested
 
 from .frames import FrameRenderer
 from .scene import ViewerScene, start_server, stop_server

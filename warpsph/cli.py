@@ -199,7 +199,7 @@ def _study(args) -> int:
 def _check(case, path) -> int:
     """Validate without running: particle counts, time-step limits at rest, device memory."""
     _device("cpu")
-    from .runner import Simulation
+    from .simulation import Simulation
 
     sim = Simulation(case, "cpu")
     m = sim.model

@@ -26,7 +26,7 @@ def main(argv=None):
     wp.config.log_level = wp.LOG_ERROR
     wp.config.quiet = True
     from warpsph.config import load_case
-    from warpsph.runner import Simulation, Unstable
+    from warpsph.simulation import Simulation, Unstable
 
     case = load_case(args.case, ["output.snapshots=false", *args.set])
     sim = Simulation(case, "cpu")

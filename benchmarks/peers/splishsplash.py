@@ -177,7 +177,7 @@ def run_ours_still(end: float, device: str = "cpu") -> dict:
 
     from warpsph import __version__
     from warpsph.config import load_case
-    from warpsph.runner import Simulation
+    from warpsph.simulation import Simulation
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     case = load_case(os.path.join(root, "cases", "still_tank.toml"), ["output.snapshots=false", f"time.end={end!r}"])

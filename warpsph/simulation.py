@@ -1,0 +1,291 @@
+"""Simulation: a case built on a device and stepped, with its guards (``runner.Run`` adds the outputs).
+
+The step loop runs in chunks of at most ``CHUNK`` steps of one time step each; between chunks the
+runner reads a few reduced numbers (max speed, non-finite and escaped particles) and the chunk's
+PPE log: the only host reads of the loop. A chunk's inputs (dt, the tank's state at each step) go
+to the device once before it, so the steps themselves run without the host (on CUDA: a captured
+graph replayed step after step). The time step of a chunk comes from the CFL, force and viscous limits, and
+chunks end exactly on output times.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .builder import build_particles
+from .config import Case, effective_max_speed
+from .model import Model
+from .motion import TankMotion
+from .volume import VolumeMonitor
+from .probes import ProbeSet
+from .solver import ISPHSolver
+
+CHUNK = 10  # steps between host reads
+
+
+class Unstable(Exception):
+    """A guard stopped the run; str() is the diagnosis."""
+
+
+class RestartRequested(Exception):
+    """Raised by a Run's hook (the viewer's Restart): the Run starts the case again from t = 0."""
+
+
+class Simulation:
+    """The Python API behind the CLI, the viewer and the tests.
+
+    >>> sim = Simulation(load_case("cases/still_tank.toml"), device="cpu")
+    >>> sim.advance(0.1)            # simulate to t = 0.1 s
+    >>> sim.probe_values()          # {name: value}
+    >>> sim.particles()             # host copies: x, v, p, kind, free_surface
+    """
+
+    def __init__(self, case: Case, device: str | None = None):
+        self.case = case
+        self.device = wp.get_device(device or ("cuda" if wp.is_cuda_available() else "cpu"))
+        self.particles_init = build_particles(case)
+        self.model = Model(case, self.particles_init, self.device)
+        self.state = self.model.state()
+        self.solver = ISPHSolver(self.model)
+        self.probes = ProbeSet(self.model, case.probes)
+        self.motion = TankMotion(case.motion)
+        if self.motion.moving:
+            self._set_tank(0.0)
+        self.solver.prepare(self.state)
+        self.volume = VolumeMonitor(self.model, self.solver)
+        self.volume_last = self.measure_volume()  # the reference: t = 0
+        self.volume_worst = {"area_drift": 0.0, "level_drift": 0.0}
+        m = self.model
+        self.max_speed_guard = effective_max_speed(case)
+        self.g_mag = math.hypot(*m.gravity)
+        self.max_speed = 0.0
+        self.dt = 0.0
+        self.ppe_iterations: list[int] = []
+        self.unconverged_run = 0
+        self.diagnosis = ""
+
+    # -- time step ---------------------------------------------------------------------------
+    def time_step_limits(self, speed: float | None = None) -> dict:
+        """Time-step limits [s] for a speed [m/s] (default: the last measured max speed)."""
+        c, m = self.case, self.model
+        v = self.max_speed if speed is None else speed
+        v_ref = max(v, 0.1 * math.sqrt(self.g_mag * m.dx), 1e-6)
+        nu = c.fluid_properties.viscosity
+        if c.solver.turbulence == "sps":  # nu_t <= (cs dx)^2 |S| with |S| ~ 2 v / dx
+            nu += (c.solver.smagorinsky_constant**2) * m.dx * 2.0 * v_ref
+        limits = {"cfl": c.time.cfl * m.dx / v_ref, "dt_max": c.time.dt_max}
+        if self.g_mag > 0:
+            limits["force"] = c.time.force_number * math.sqrt(m.dx / self.g_mag)
+        if nu > 0:
+            limits["viscous"] = c.time.viscous_number * m.dx * m.dx / nu
+        return limits
+
+    def _next_dt(self) -> float:
+        # allow for speed growing by |g| dt per step over the coming chunk
+        v = self.max_speed + self.g_mag * CHUNK * self.dt
+        return min(self.time_step_limits(v).values())
+
+    # -- stepping ----------------------------------------------------------------------------
+    def advance(self, t_target: float, on_chunk=None, on_step=None) -> None:
+        """Step until state.t == t_target [s] (to rounding); raises Unstable when a guard trips.
+        on_chunk(sim) is called after each chunk of steps, on_step(sim) after each step."""
+        s = self.state
+        while t_target - s.t > 1e-9 * max(1.0, t_target):
+            dt = self._next_dt()
+            remaining = t_target - s.t
+            n = max(1, math.ceil(remaining / dt - 1e-9))
+            last = n <= CHUNK
+            if last:
+                dt = remaining / n
+            else:
+                n = CHUNK
+            self.dt = dt
+            tank, t = None, s.t
+            if self.motion.moving:  # the tank at the end of each step, t accumulated as the steps do
+                tank = []
+                for _ in range(n):
+                    tank.append(self.motion.state(t + dt))
+                    t += dt
+            self.solver.begin_chunk(dt, tank)
+            if on_step is None:
+                self.solver.run_steps(s, n)
+                for iterations, converged in zip(*self.solver.chunk_log(n)):
+                    self._check_pressure_solve(iterations, converged)
+            else:  # a step at a time, its log read after it (the hook looks at each step)
+                for k in range(n):
+                    self.solver.run_steps(s, 1)
+                    its, ok = self.solver.chunk_log(k + 1)
+                    self._check_pressure_solve(its[k], ok[k])
+                    on_step(self)
+            if last:  # land exactly on the output time
+                s.t = t_target
+            self.check_guards()
+            if on_chunk is not None:
+                on_chunk(self)
+
+    def _set_tank(self, t: float):
+        x, v, a = self.motion.state(t)
+        self.solver.set_tank(x, v, a, self.motion.frame)
+        if t == 0.0:  # the case is built where the motion puts the tank at t = 0 (x(0) of any motion)
+            self.solver.apply_tank_motion(self.state)
+            self.solver.move_boundary(self.state)
+            if self.motion.frame == "inertial" and x != 0.0:  # the fluid, at rest, in the displaced tank
+                nf = self.model.n_fluid
+                xs = self.state.x.numpy()
+                xs[:nf, 0] += np.float32(x)
+                self.state.x.assign(xs)
+
+    def tank_offset(self) -> float:
+        """The tank's displacement [m] in the frame the equations are solved in (0 in the tank frame)."""
+        if not self.motion.moving or self.motion.frame == "tank":
+            return 0.0
+        return self.motion.state(self.state.t)[0]
+
+    def _check_pressure_solve(self, iterations: int, converged: bool):
+        self.ppe_iterations.append(iterations)
+        self.unconverged_run = 0 if converged else self.unconverged_run + 1
+        if self.unconverged_run >= self.case.guards.max_unconverged_steps:
+            self._trip(
+                f"pressure solve did not converge for {self.unconverged_run} steps in a row "
+                f"({self.case.solver.pressure}, tolerance {self.case.solver.tolerance:g}, "
+                f"max_iterations {self.case.solver.max_iterations})"
+            )
+
+    def check_guards(self) -> dict:
+        """Read the reduced fluid statistics and stop the run on a failed guard."""
+        m = self.model
+        st = self.solver.fluid_stats(self.state, margin=m.dx, offset=self.tank_offset())
+        self.max_speed = st["max_speed"]
+        if st["nonfinite"]:
+            self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles", "nonfinite")
+        if st["max_speed"] > self.max_speed_guard:
+            self._trip(f"max speed {st['max_speed']:.3g} m/s above the guard {self.max_speed_guard:.3g} m/s", "speed")
+        allowed = self.case.guards.max_outside_fraction * m.n_fluid
+        if st["outside"] > allowed:
+            self._trip(f"{st['outside']} fluid particles left the tank (allowed {int(allowed)})", "outside")
+        collapsed = self.case.guards.max_collapsed_fraction * m.n_fluid
+        if st["collapsed"] > collapsed:
+            self._trip(f"particle clustering: {st['collapsed']} fluid particles have a neighbour nearer than dx/4 "
+                       f"(allowed {int(collapsed)}: guards.max_collapsed_fraction)", "collapsed")
+        if st["neighbor_overflow"]:
+            self._trip(
+                f"particle clustering: {st['neighbor_overflow']} particles had more than "
+                f"{m.params.max_neighbors} neighbours (particles.max_neighbors)"
+            )
+        return st
+
+    def _where(self, what: str) -> str:
+        """Where the trouble is: the worst fluid particle for the guard that tripped (a host read)."""
+        d = self.state.numpy()
+        nf, m = self.model.n_fluid, self.model
+        x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
+        if what == "nonfinite":
+            bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1) & np.isfinite(p))
+            i = int(np.argmax(bad))
+        elif what == "outside":
+            q = x[:, 0] - self.tank_offset()
+            out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx) | (x[:, 1] > m.tank_lid + m.dx)
+            i = int(np.argmax(out))
+        elif what == "collapsed":  # the fluid particle nearest to another, over its neighbour list
+            so, cap = self.solver, m.params.max_neighbors
+            nbr = so.neighbor_table()[:nf]
+            count = so.nbr_count.numpy()[:nf]
+            xa = d["x"]
+            d2 = ((xa[nbr] - x[:, None, :]) ** 2).sum(-1)
+            d2[(np.arange(cap)[None, :] >= count[:, None]) | (nbr >= nf)] = np.inf
+            i = int(np.argmin(d2.min(axis=1)))
+        else:
+            i = int(np.nanargmax(np.linalg.norm(v, axis=1)))
+        return (f"; worst: fluid particle {i} at ({x[i, 0]:.4g}, {x[i, 1]:.4g}) m, "
+                f"v = ({v[i, 0]:.3g}, {v[i, 1]:.3g}) m/s, p = {p[i]:.4g} Pa")
+
+    def _trip(self, why: str, what: str = ""):
+        where = self._where(what) if what else ""
+        self.diagnosis = f"t = {self.state.t:.6g} s, step {self.state.step}: {why}{where}"
+        raise Unstable(self.diagnosis)
+
+    # -- reading the state (host copies) ------------------------------------------------------
+    def probe_values(self) -> dict:
+        """{probe name: value} now (SI units: Pa, m)."""
+        self.solver.build_grid(self.state)
+        offset = (self.tank_offset(), 0.0)
+        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
+
+    def measure_volume(self, grid_ready: bool = False) -> dict:
+        """The fluid's area and mean-level drift now ([-], volume.VolumeMonitor; a host read), and the
+        largest |drift| so far in ``volume_worst``. grid_ready: the hash grid already holds the current
+        positions (right after probe_values), so it is not built again."""
+        if not grid_ready:
+            self.solver.build_grid(self.state)
+        v = self.volume.measure(self.state, self.tank_offset())
+        worst = getattr(self, "volume_worst", None)
+        if worst is not None:
+            for k in worst:
+                if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
+                    worst[k] = v[k]
+        self.volume_last = v
+        return v
+
+    def particles(self) -> dict:
+        """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
+        d = self.state.numpy()
+        fs = np.zeros(self.model.n, dtype=np.uint8)
+        fs[: self.model.n_fluid] = self.solver.free_surface_flags() != 0
+        d["kind"] = self.model.kind_host
+        d["free_surface"] = fs
+        return d
+
+    def checkpoint_state(self) -> tuple[dict, dict]:
+        """Everything a restart needs to continue bit for bit (host copies: a device sync)."""
+        s = self.state
+        arrays = {"x": s.x.numpy(), "v": s.v.numpy(), "p": s.p.numpy(),
+                  "ppe_iterations": np.asarray(self.ppe_iterations, dtype=np.int64)}
+        scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
+                   "unconverged_run": self.unconverged_run,
+                   **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
+                              (int(c) for c in self.solver.wall_contacts.numpy()))),
+                   **{f"volume_{k}": v for k, v in self.volume.reference().items()},
+                   **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
+        return arrays, scalars
+
+    def restore_state(self, arrays: dict, scalars: dict) -> None:
+        """Put a checkpoint back (same case, same particle layout)."""
+        s = self.state
+        if arrays["x"].shape[0] != self.model.n:
+            raise ValueError(f"checkpoint has {arrays['x'].shape[0]} particles, the case {self.model.n}")
+        s.x.assign(arrays["x"])
+        s.v.assign(arrays["v"])
+        s.p.assign(arrays["p"])
+        s.t, s.step = float(scalars["t"]), int(scalars["step"])
+        self.dt, self.max_speed = float(scalars["dt"]), float(scalars["max_speed"])
+        self.unconverged_run = int(scalars["unconverged_run"])
+        self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
+        self.solver.wall_contacts.assign(
+            np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0), scalars.get("wall_escapes", 0)],
+                     dtype=np.int32))
+        if "volume_s0" in scalars:  # measured from the run's own start
+            self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"]})
+            self.volume_worst = {k: float(scalars.get(f"volume_worst_{k}", 0.0)) for k in self.volume_worst}
+
+    def device_bytes(self) -> int:
+        """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
+        total = 0
+        objs = [self.model, self.state, self.solver, self.solver.system, self.solver.pressure, self.probes]
+        if getattr(self.solver.pressure, "multigrid", None) is not None:
+            objs.append(self.solver.pressure.multigrid)
+        for obj in objs:
+            for value in vars(obj).values():
+                for arr in value if isinstance(value, list) else [value]:  # the multigrid's levels are lists
+                    if isinstance(arr, wp.array):
+                        total += arr.capacity
+        return total
+
+    def ppe_stats(self) -> dict:
+        it = self.ppe_iterations
+        return {
+            "ppe_iterations_mean": float(np.mean(it)) if it else 0.0,
+            "ppe_iterations_max": int(np.max(it)) if it else 0,
+        }
