@@ -27,7 +27,7 @@ GRID_BUILD_BYTES = 40.0  # [B/particle] assumed for one wp.HashGrid.build (see t
 
 
 def ppe_iteration_flops(neighbors: float) -> float:
-    """Flops a row of one CG iteration does (ppe.cg_matvec_dot, cg_update_xr, cg_update_d) with
+    """Flops a row of one CG iteration does (krylov.cg_matvec_dot, cg_update_xr, cg_update_d) with
     ``neighbors`` unknown couplings: 2 a coupling and 4 (A d and d.Ad), 10 (x, r, z and two dots),
     3 (d)."""
     return 2.0 * neighbors + 17.0

@@ -142,7 +142,7 @@ def time_ppe_iterations(sim, k: int = 20, reps: int = 5) -> float:
     saved = pr.max_iterations
     pr.max_iterations = 1 << 30
     sc = pr.scalars.numpy()
-    sc[5] = -1.0  # ppe.CG_TARGET: never reached
+    sc[5] = -1.0  # krylov.CG_TARGET: never reached
 
     def arm():
         pr.scalars.assign(sc)

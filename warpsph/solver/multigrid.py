@@ -14,7 +14,7 @@ import math
 import warp as wp
 
 from ..kernels import multigrid as mg
-from ..kernels import ppe
+from ..kernels import krylov
 
 COARSEST = 16  # cells of the level solved directly
 COARSEST_SWEEPS = 8  # its symmetric Gauss-Seidel sweeps
@@ -92,5 +92,5 @@ class Multigrid:
             (nx, ny), (cx, _) = self.shapes[lv], self.shapes[lv + 1]
             self._launch(mg.post_smooth_cells, nx * ny, [self.b[lv], self.a[lv], nx, om, al, self.y[lv + 1], cx],
                          [self.y[lv]])
-        self._launch(mg.post_smooth_particles, ppe.reduce_dim(nf), [nf, r, *st, om, al, self.y[0], slot, go],
-                     [z, scalars], block_dim=ppe.REDUCE_BLOCK)
+        self._launch(mg.post_smooth_particles, krylov.reduce_dim(nf), [nf, r, *st, om, al, self.y[0], slot, go],
+                     [z, scalars], block_dim=krylov.REDUCE_BLOCK)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..kernels import ppe, schedule
+from ..kernels import krylov, schedule
 
 
 class PPESystem:
@@ -36,7 +36,7 @@ class PPESystem:
     def matvec(self, x, y, z, alpha, beta):
         """z = alpha A x + beta y."""
         wp.launch(
-            ppe.ppe_matvec,
+            krylov.ppe_matvec,
             dim=self.n_rows,
             inputs=[self.diag, *self.structure(), x, y, float(alpha), float(beta)],
             outputs=[z],
@@ -69,7 +69,7 @@ class PressureSolver:
         self.z = wp.zeros(n, dtype=float, device=d)  # preconditioned residual (scratch for Jacobi)
         self.d = wp.zeros(n, dtype=float, device=d)  # search direction (scratch for Jacobi)
         self.ad = wp.zeros(n, dtype=float, device=d)  # A d (A p at the start)
-        self.scalars = wp.zeros(ppe.N_SOLVER_SCALARS, dtype=float, device=d)  # slots: ppe.CG_*, ...
+        self.scalars = wp.zeros(krylov.N_SOLVER_SCALARS, dtype=float, device=d)  # slots: krylov.CG_*, ...
         self.iters = wp.zeros(1, dtype=wp.int32, device=d)
         self.go = wp.zeros(1, dtype=wp.int32, device=d)
         self._p = None
@@ -84,8 +84,8 @@ class PressureSolver:
     def _start_residual(self, n: int) -> None:
         """r = b - A p (A p in ``ad``), z = M^-1 r, d = z and the scalars r.z, r.r, b.b (diagonal M)."""
         s = self.system
-        wp.launch(ppe.cg_start, dim=ppe.reduce_dim(n), inputs=[n, s.diag, s.rhs, self.ad],
-                  outputs=[self.r, self.z, self.d, self.scalars], device=s.device, block_dim=ppe.REDUCE_BLOCK)
+        wp.launch(krylov.cg_start, dim=krylov.reduce_dim(n), inputs=[n, s.diag, s.rhs, self.ad],
+                  outputs=[self.r, self.z, self.d, self.scalars], device=s.device, block_dim=krylov.REDUCE_BLOCK)
 
     def start(self, p, tolerance: float | None = None) -> None:
         """Launch the whole solve; p, shape (n_rows,), is the warm start and receives the result;
@@ -96,7 +96,7 @@ class PressureSolver:
         self.scalars.zero_()
         s.matvec(p, self.ad, self.ad, 1.0, 0.0)
         self._start_residual(n)
-        wp.launch(ppe.cg_set_target, dim=1, inputs=[tol**2, self.max_iterations],
+        wp.launch(krylov.cg_set_target, dim=1, inputs=[tol**2, self.max_iterations],
                   outputs=[self.scalars, self.iters, self.go], device=dev)
         self._start_direction()
         wp.capture_while(self.go, self._iterate)
@@ -107,15 +107,15 @@ class PressureSolver:
     def record(self, counter, log) -> None:
         """After start(): log[2 k] += iterations, log[2 k + 1] += 1 if not converged, k = counter[0]
         (device arrays, see ``kernels/schedule.py``)."""
-        wp.launch(schedule.record_solve, dim=1, inputs=[self.scalars, counter, ppe.SOLVE_ITERATIONS, ppe.CG_RR, ppe.CG_TARGET],
+        wp.launch(schedule.record_solve, dim=1, inputs=[self.scalars, counter, krylov.SOLVE_ITERATIONS, krylov.CG_RR, krylov.CG_TARGET],
                   outputs=[log], device=self.system.device)
 
     def solve(self, p) -> None:
         """start(p), then read the iteration count and convergence back (one host read)."""
         self.start(p)
         sc = self.scalars.numpy()
-        self.iterations = int(sc[ppe.SOLVE_ITERATIONS])
-        self.converged = bool(sc[ppe.CG_RR] <= sc[ppe.CG_TARGET])
+        self.iterations = int(sc[krylov.SOLVE_ITERATIONS])
+        self.converged = bool(sc[krylov.CG_RR] <= sc[krylov.CG_TARGET])
 
 
 class JacobiSolver(PressureSolver):
@@ -129,17 +129,17 @@ class JacobiSolver(PressureSolver):
 
     def _iterate(self):
         s, n, dev = self.system, self.system.n_rows, self.system.device
-        for src, dst, slot in ((self._p, self.z, ppe.JACOBI_RR_FIRST), (self.z, self._p, ppe.CG_RR)):
-            wp.launch(ppe.jacobi_sweep, dim=ppe.reduce_dim(n),
+        for src, dst, slot in ((self._p, self.z, krylov.JACOBI_RR_FIRST), (self.z, self._p, krylov.CG_RR)):
+            wp.launch(krylov.jacobi_sweep, dim=krylov.reduce_dim(n),
                       inputs=[n, s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
-                      outputs=[dst, self.scalars], device=dev, block_dim=ppe.REDUCE_BLOCK)
-        wp.launch(ppe.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
+                      outputs=[dst, self.scalars], device=dev, block_dim=krylov.REDUCE_BLOCK)
+        wp.launch(krylov.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
                   outputs=[self.scalars, self.iters, self.go], device=dev)
 
 
 class CGSolver(PressureSolver):
     """Preconditioned conjugate gradients on the symmetric PPE operator, matrix-free
-    (``ppe.row_coupling``), every scalar on the device. preconditioner "jacobi" (the diagonal: four
+    (``krylov.row_coupling``), every scalar on the device. preconditioner "jacobi" (the diagonal: four
     launches an iteration) or "multigrid" (one V-cycle of ``solver/multigrid.py`` an iteration: fewer
     iterations, each dearer)."""
 
@@ -161,8 +161,8 @@ class CGSolver(PressureSolver):
         if self.multigrid is None:
             return super()._start_residual(n)
         s, dev = self.system, self.system.device
-        wp.launch(ppe.cg_start_residual, dim=ppe.reduce_dim(n), inputs=[n, s.rhs, self.ad],
-                  outputs=[self.r, self.scalars], device=dev, block_dim=ppe.REDUCE_BLOCK)
+        wp.launch(krylov.cg_start_residual, dim=krylov.reduce_dim(n), inputs=[n, s.rhs, self.ad],
+                  outputs=[self.r, self.scalars], device=dev, block_dim=krylov.REDUCE_BLOCK)
 
     def _start_direction(self) -> None:
         """z = M r and d = z, only when the solve iterates at all (``go``; a conditional node in a graph):
@@ -171,23 +171,23 @@ class CGSolver(PressureSolver):
             wp.capture_if(self.go, self._first_v_cycle)
 
     def _first_v_cycle(self) -> None:
-        self.multigrid.apply(self.r, self.z, self.scalars, ppe.CG_RZ, self.go)
+        self.multigrid.apply(self.r, self.z, self.scalars, krylov.CG_RZ, self.go)
         wp.copy(self.d, self.z)
 
     def _iterate(self):
         s, n, dev = self.system, self.system.n_rows, self.system.device
-        rows, block = ppe.reduce_dim(n), ppe.REDUCE_BLOCK
-        wp.launch(ppe.cg_matvec_dot, dim=rows, inputs=[n, s.diag, *s.structure(), self.d, self.go],
+        rows, block = krylov.reduce_dim(n), krylov.REDUCE_BLOCK
+        wp.launch(krylov.cg_matvec_dot, dim=rows, inputs=[n, s.diag, *s.structure(), self.d, self.go],
                   outputs=[self.ad, self.scalars], device=dev, block_dim=block)
         if self.multigrid is None:
-            wp.launch(ppe.cg_update_xr, dim=rows, inputs=[n, s.diag, self.d, self.ad, self.go],
+            wp.launch(krylov.cg_update_xr, dim=rows, inputs=[n, s.diag, self.d, self.ad, self.go],
                       outputs=[self._p, self.r, self.z, self.scalars], device=dev, block_dim=block)
         else:
-            wp.launch(ppe.cg_update_xr_residual, dim=rows, inputs=[n, self.d, self.ad, self.go],
+            wp.launch(krylov.cg_update_xr_residual, dim=rows, inputs=[n, self.d, self.ad, self.go],
                       outputs=[self._p, self.r, self.scalars], device=dev, block_dim=block)
-            self.multigrid.apply(self.r, self.z, self.scalars, ppe.CG_RZ_NEW, self.go)
-        wp.launch(ppe.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
-        wp.launch(ppe.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
+            self.multigrid.apply(self.r, self.z, self.scalars, krylov.CG_RZ_NEW, self.go)
+        wp.launch(krylov.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
+        wp.launch(krylov.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
                   outputs=[self.scalars, self.iters, self.go], device=dev)
 
 
