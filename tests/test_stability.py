@@ -4,6 +4,8 @@ dx/4 (a disordered start, as after a violent flow), and the pair collisions' own
 import numpy as np
 import pytest
 
+from warpsph.solver import readback
+
 from conftest import make_case
 
 
@@ -37,7 +39,7 @@ def test_jittered_still_tank_recovers_its_order(wp):
     status, median_nn, sim = _jittered_still_tank()
     assert status == "completed"
     assert median_nn > 0.95
-    assert sim.solver.fluid_stats(sim.state, sim.model.dx)["collapsed"] == 0
+    assert readback.fluid_stats(sim.solver, sim.state, sim.model.dx)["collapsed"] == 0
 
 
 def test_paper_shift_made_strong_pairs_particles(wp):

@@ -74,7 +74,9 @@ def test_slot_major_neighbour_lists_give_the_same_step(wp):
         assert sim.model.neighbor_layout == layout
         sim.advance(0.02)
         d = sim.state.numpy()
-        table = sim.solver.neighbor_table()
+        from warpsph.solver import readback
+
+        table = readback.neighbor_table(sim.solver)
         count = sim.solver.nbr_count.numpy()
         lists = [sorted(table[i, :count[i]]) for i in range(sim.model.n)]
         out[layout] = (b"".join(d[k].tobytes() for k in ("x", "v", "p")), list(sim.ppe_iterations), lists)

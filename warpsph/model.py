@@ -138,6 +138,17 @@ class Model:
         pad = np.array([travel, 0.0])
         return x.min(axis=0) - pad, x.max(axis=0) + pad
 
+
+    def grid_dims(self, max_cells: int = 1 << 24) -> tuple[int, int]:
+        """Hash-grid cells (nx, ny) of width h over every place a particle can be (``reach``) and two
+        cells a side. A smaller grid wraps: far cells share a bucket and every query walks both
+        (measured cost grows with the particle count); the grid never needs more than ``max_cells``."""
+        lo, hi = self.reach()
+        nx = int(np.ceil((hi[0] - lo[0]) / self.h)) + 4
+        ny = int(np.ceil((hi[1] - lo[1] + 2.0 * self.dx) / self.h)) + 4  # splashes above a lid-less tank wrap
+        while nx * ny > max_cells:
+            nx, ny = (nx + 1) // 2, (ny + 1) // 2
+        return max(nx, 1), max(ny, 1)
     def state(self) -> State:
         """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
         return State(self._initial.x, self._initial.p, self.device)

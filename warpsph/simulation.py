@@ -21,7 +21,7 @@ from .model import Model
 from .motion import TankMotion
 from .volume import VolumeMonitor
 from .probes import ProbeSet
-from .solver import ISPHSolver
+from .solver import ISPHSolver, readback
 
 CHUNK = 10  # steps between host reads
 
@@ -157,7 +157,7 @@ class Simulation:
     def check_guards(self) -> dict:
         """Read the reduced fluid statistics and stop the run on a failed guard."""
         m = self.model
-        st = self.solver.fluid_stats(self.state, margin=m.dx, offset=self.tank_offset())
+        st = readback.fluid_stats(self.solver, self.state, margin=m.dx, offset=self.tank_offset())
         self.max_speed = st["max_speed"]
         if st["nonfinite"]:
             self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles", "nonfinite")
@@ -191,7 +191,7 @@ class Simulation:
             i = int(np.argmax(out))
         elif what == "collapsed":  # the fluid particle nearest to another, over its neighbour list
             so, cap = self.solver, m.params.max_neighbors
-            nbr = so.neighbor_table()[:nf]
+            nbr = readback.neighbor_table(so)[:nf]
             count = so.nbr_count.numpy()[:nf]
             xa = d["x"]
             d2 = ((xa[nbr] - x[:, None, :]) ** 2).sum(-1)
@@ -233,7 +233,7 @@ class Simulation:
         """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
         d = self.state.numpy()
         fs = np.zeros(self.model.n, dtype=np.uint8)
-        fs[: self.model.n_fluid] = self.solver.free_surface_flags() != 0
+        fs[: self.model.n_fluid] = readback.free_surface_flags(self.solver) != 0
         d["kind"] = self.model.kind_host
         d["free_surface"] = fs
         return d

@@ -21,20 +21,6 @@ from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
 
 
-def grid_dims(model: Model, max_cells: int = 1 << 24) -> tuple[int, int]:
-    """Hash-grid cells (nx, ny) of width h over every place a particle can be (``Model.reach``) and
-    two cells a side. A
-    smaller grid wraps: far cells share a bucket and every query walks both (measured cost grows
-    with the particle count); the grid never needs more than ``max_cells`` cells."""
-    m = model
-    lo, hi = m.reach()
-    nx = int(np.ceil((hi[0] - lo[0]) / m.h)) + 4
-    ny = int(np.ceil((hi[1] - lo[1] + 2.0 * m.dx) / m.h)) + 4  # splashes above a lid-less tank wrap
-    while nx * ny > max_cells:
-        nx, ny = (nx + 1) // 2, (ny + 1) // 2
-    return max(nx, 1), max(ny, 1)
-
-
 class ISPHSolver:
     """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
 
@@ -56,7 +42,7 @@ class ISPHSolver:
         cs = m.case.solver
         cap = m.params.max_neighbors
         n, nf, rows = m.n, m.n_fluid, m.n_rows
-        self.grid_dims = grid_dims(model)
+        self.grid_dims = model.grid_dims()
         self.grid = wp.HashGrid(*self.grid_dims, 1, device=d)
         self.grid.reserve(n)
         self.x3 = wp.zeros(n, dtype=wp.vec3, device=d)
@@ -76,7 +62,7 @@ class ISPHSolver:
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
-        self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)
+        self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)  # solver/readback.py
         self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
         self.tank = wp.zeros(3, dtype=wp.vec2, device=d)  # displacement, velocity, acceleration at t + dt
         self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
@@ -125,13 +111,6 @@ class ISPHSolver:
         self._launch(ppe.reference_kernel_sums, m.n_fluid,
                      [s.x, m.kind, self.row_type, m.dummy_wall, self.nbr, self.nbr_count, m.params],
                      [self.kernel_sum_ref])
-
-    def neighbor_table(self) -> np.ndarray:
-        """The neighbour lists on the host, shape (n, max_neighbors) whatever the layout (slots past
-        nbr_count are stale). Tools and diagnoses only: a device-to-host copy."""
-        m = self.model
-        cap, a = m.params.max_neighbors, self.nbr.numpy()
-        return a.reshape(cap, m.n).T if m.neighbor_layout == "slot" else a.reshape(m.n, cap)
 
     def _launch(self, kernel, dim, inputs, outputs=()):
         if dim > 0:
@@ -413,32 +392,3 @@ class ISPHSolver:
         if self._views is None or self._views[0] is not s.p:
             self._views = (s.p, s.p[: self.model.n_fluid])
         return self._views[1]
-
-    # -- diagnostics (host reads: between steps only) -----------------------------------------
-    def fluid_stats(self, s: State, margin: float, offset: float = 0.0) -> dict:
-        """Max speed [m/s], non-finite count, fluid outside the tank (+ margin [m], the tank displaced
-        by offset [m]), max |p| [Pa], fluid particles with a fluid neighbour nearer than dx/4."""
-        m = self.model
-        self.stats.zero_()
-        lo = wp.vec2(offset - margin, -margin)
-        hi = wp.vec2(offset + m.tank_length + margin, m.tank_lid + margin)
-        self._launch(diagnostics.reduce_fluid_stats, m.n_fluid, [s.x, s.v, s.p, lo, hi], [self.stats])
-        self._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [s.x, m.kind, self.nbr, self.nbr_count, m.params],
-                     [self.stats])
-        st = self.stats.numpy()
-        wc = self.wall_contacts.numpy()
-        return {
-            "max_speed": float(st[diagnostics.STAT_MAX_SPEED]),
-            "nonfinite": int(st[diagnostics.STAT_NONFINITE]),
-            "outside": int(st[diagnostics.STAT_OUTSIDE]),
-            "max_pressure": float(st[diagnostics.STAT_MAX_P]),
-            "collapsed": int(st[diagnostics.STAT_PAIRED]),
-            "neighbor_overflow": int(self.overflow.numpy()[0]),
-            "wall_contacts": int(wc[0]),
-            "wall_contacts_inner": int(wc[1]),
-            "wall_escapes": int(wc[2]),
-        }
-
-    def free_surface_flags(self) -> np.ndarray:
-        """Host copy of the fluid's free-surface flags (1 = free surface) from the last geometry pass."""
-        return self.row_type.numpy()[: self.model.n_fluid]
