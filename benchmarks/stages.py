@@ -94,6 +94,8 @@ def _tank_states(sim, dt: float, n: int):
 def staged_steps(sim, n: int) -> dict:
     """n steps, one stage at a time with a synchronize around each: {"step_s": [...], "stages":
     {label: s per step}, "calls": {label: calls per step}, "ppe_iterations": [...]}."""
+    from warpsph.kernels import krylov
+
     so, s, dev = sim.solver, sim.state, sim.device
     dt = sim._next_dt()
     step_s, its = [], []
@@ -134,6 +136,8 @@ def time_ppe_iterations(sim, k: int = 20, reps: int = 5) -> float:
     From the PPE the last step left: assembled and solved once more, then the stopping test is
     switched off (target -1) so that every iteration does its whole work. Changes the state's
     pressure: call after the timed steps."""
+    from warpsph.kernels import krylov
+
     so, s, dev = sim.solver, sim.state, sim.device
     pr = so.pressure
     p = so._fluid_pressure(s)
@@ -142,7 +146,7 @@ def time_ppe_iterations(sim, k: int = 20, reps: int = 5) -> float:
     saved = pr.max_iterations
     pr.max_iterations = 1 << 30
     sc = pr.scalars.numpy()
-    sc[5] = -1.0  # krylov.CG_TARGET: never reached
+    sc[krylov.CG_TARGET] = -1.0  # never reached
 
     def arm():
         pr.scalars.assign(sc)
