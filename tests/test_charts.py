@@ -139,6 +139,11 @@ def test_guards_read_from_diagnoses_and_outcomes():
     assert stability.outcome(rec) == ("stable", "")
     rec["metrics"]["clustering"] = 0.2
     assert stability.outcome(rec) == ("degraded", "clustering 20 %")
+    rec["metrics"]["clustering"] = 0.0  # the backstop's rate: 3 contacts in 100 steps of 1,000 fluid
+    rec.update(wall_contacts=3, steps=100, particles={"fluid": 1000})
+    assert stability.outcome(rec) == ("degraded", "backstop 0.03 per 1,000 particle-steps")
+    rec["wall_contacts"] = 1
+    assert stability.outcome(rec) == ("stable", "")
     assert stability.outcome({"status": "unstable", "guard": "max speed", "t_fail": 0.2}) == \
         ("failed", "max speed at t = 0.2 s")
     assert stability.outcome({"status": "error", "exit_code": 1})[0] == "error"
@@ -255,7 +260,12 @@ MARGINAL = {"sloshing"}
 
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
-KNOWN: dict = {}
+KNOWN: dict = {
+    # measured 2026-12-15 (CPU, the map's quick sizes): both complete, held off the walls by the backstop
+    # (dam break 0.61, sloshing 0.053 contacts per 1,000 particle-steps against the walls' 0.01)
+    "dam_break": "the wall backstop holds it: 0.61 contacts per 1,000 particle-steps (limit 0.01)",
+    "sloshing": "the wall backstop holds it: 0.053 contacts per 1,000 particle-steps (limit 0.01)",
+}
 
 
 @pytest.mark.parametrize("case", [

@@ -64,7 +64,19 @@ LIMITS = {
     "pressure_noise": 0.05,    # particle-to-particle pressure jitter / (rho g h), final state
     "still_line_error": 0.02,  # still tank: hydrostatic error on the mid line (issue 2: 2 %)
     "still_speed": 0.01,       # still tank: max speed / sqrt(g h) (issue 2: 1 %)
+    "backstop": 0.01,          # wall backstop contacts per 1,000 fluid particle-steps (1 per 10^5: the
+                               # walls' target; above it the run leans on the backstop, not on pressure)
 }
+
+
+def backstop_rate(rec: dict) -> float | None:
+    """Wall backstop contacts (particles put back off a wall) per 1,000 fluid particle-steps of a
+    record (summary.json's counts), or None without them."""
+    c, steps = rec.get("wall_contacts"), rec.get("steps")
+    fluid = (rec.get("particles") or {}).get("fluid")
+    if c is None or not steps or not fluid:
+        return None
+    return 1000.0 * c / (fluid * steps)
 
 
 def _is_default(case, settings) -> bool:
@@ -179,6 +191,9 @@ def outcome(rec: dict | None) -> tuple[str, str]:
         why.append(f"{through} through walls")
     if m.get("speed") is not None and not m["speed"] <= LIMITS["speed"]:
         why.append(f"speed {m['max_speed']:.3g} m/s")
+    rate = backstop_rate(rec)
+    if rate is not None and rate > LIMITS["backstop"]:
+        why.append(f"backstop {rate:.2g} per 1,000 particle-steps")
     for key, text in (("clustering", "clustering"), ("voids", "voids"), ("pressure_noise", "pressure noise"),
                       ("still_line_error", "not hydrostatic"), ("still_speed", "not still")):
         value = m.get(key)

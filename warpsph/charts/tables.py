@@ -118,7 +118,9 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
            "kept): which guard, and when. **error**: anything else (a crash, a timeout): a bug, not a result.",
            "- **degraded**: the run completed, but at its end (or, for walls and speed, at any snapshot) one of "
            f"these is exceeded: a fluid particle beyond a wall line in a snapshot, or a step that ended inside a solid before the wall backstop put it back (any); max speed over {L['speed']:g} "
-           "sqrt(2 g H), H the tank's height (faster than a fall from the lid, with room for jets); clustering "
+           "sqrt(2 g H), H the tank's height (faster than a fall from the lid, with room for jets); the wall "
+           f"backstop putting back more than {L['backstop']:g} fluid particles per 1,000 particle-steps (it "
+           "holds the fluid off the walls where their pressure does not: summary.json's `wall_contacts`); clustering "
            f"over {_pct(L['clustering'])} (share of fluid particles whose nearest fluid neighbour is nearer "
            f"than dx/2: two particles that close count one kernel's volume twice); voids over "
            f"{_pct(L['voids'])} (area farther than 1.2 dx from every fluid particle and enclosed by fluid, "
