@@ -93,6 +93,16 @@ def _summary(run_dir: str) -> dict:
         return {"status": "missing"}
 
 
+def by_size(tags) -> list[str]:
+    """Spacing folders ('dx20mm', 'dx7.5mm', ...) from the coarsest to the finest."""
+    def size(t: str) -> float:
+        try:
+            return float(t[2:-2])
+        except ValueError:
+            return math.inf
+    return sorted(tags, key=lambda t: (-size(t), t))
+
+
 def collect(runs_dir: str, window_start: float = 5 * PERIOD) -> list[dict]:
     """One record per run found under runs_dir/<spacing>/<case>/: status, amplitude, reduction."""
     records = []
@@ -203,7 +213,7 @@ def free_surface_figure(runs_dir: str, out_dir: str, tag: str, cases: list[str],
 
 def table_markdown(records: list[dict]) -> str:
     """The study table: amplitude and reduction by case and spacing, beside the paper's finding."""
-    tags = sorted({r["spacing"] for r in records})
+    tags = by_size({r["spacing"] for r in records})
     found = list(dict.fromkeys(r["case"] for r in records))
     cases = [c for c in PAPER if c in found] + [c for c in found if c not in PAPER]
     by = {(r["spacing"], r["case"]): r for r in records}
@@ -229,12 +239,12 @@ def write_report(runs_dir: str, out_dir: str, window_start: float = 5 * PERIOD) 
     """Figures, study.json and study_table.md in out_dir; returns {records, files}."""
     os.makedirs(out_dir, exist_ok=True)
     records = collect(runs_dir, window_start)
-    tags = sorted({r["spacing"] for r in records})
+    tags = by_size({r["spacing"] for r in records})
     files = pressure_figures(runs_dir, out_dir, tags) if tags else []
     if tags:
         cases = [c for c in ["no_baffle", "vertical_D050", "horizontal_D050_hb060"]
                  if any(r["case"] == c for r in records)]
-        f5 = free_surface_figure(runs_dir, out_dir, tags[0], cases)
+        f5 = free_surface_figure(runs_dir, out_dir, tags[-1], cases)  # the finest
         if f5:
             files.append(f5)
     table = table_markdown(records)
