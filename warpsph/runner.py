@@ -190,6 +190,7 @@ class Run:
     def _summary(self, status: str):
         sim, m = self.sim, self.sim.model
         wall = time.perf_counter() - self._t_start
+        contacts = sim.solver.wall_contacts.numpy()  # backstop: put back (all, inner fluid), into a solid
         summary = {
             "case": self.case.name,
             "source": self.source,
@@ -208,10 +209,8 @@ class Run:
             "wall_s_per_sim_s": wall / max(sim.state.t - self._start_t, 1e-12),
             **sim.ppe_stats(),
             # backstop: put back (all, inner fluid), and steps that ended inside a solid before that
-            **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
-                       (int(c) for c in sim.solver.wall_contacts.numpy()))),
-            "wall_contacts_per_1000_particle_steps":
-                1000.0 * int(sim.solver.wall_contacts.numpy()[0]) / max(m.n_fluid * sim.state.step, 1),
+            **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"), (int(c) for c in contacts))),
+            "wall_contacts_per_1000_particle_steps": 1000.0 * int(contacts[0]) / max(m.n_fluid * sim.state.step, 1),
             # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
             "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
                        "level_drift": sim.volume_last["level_drift"],

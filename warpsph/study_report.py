@@ -244,9 +244,11 @@ def write_report(runs_dir: str, out_dir: str, window_start: float = 5 * PERIOD) 
     if tags:
         cases = [c for c in ["no_baffle", "vertical_D050", "horizontal_D050_hb060"]
                  if any(r["case"] == c for r in records)]
-        f5 = free_surface_figure(runs_dir, out_dir, tags[-1], cases)  # the finest
-        if f5:
-            files.append(f5)
+        for tag in reversed(tags):  # the finest spacing whose runs kept their snapshots
+            f5 = free_surface_figure(runs_dir, out_dir, tag, cases)
+            if f5:
+                files.append(f5)
+                break
     table = table_markdown(records)
     with open(os.path.join(out_dir, "study_table.md"), "w") as f:
         f.write(table + "\n")
