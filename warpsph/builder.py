@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .fluid_start import hydrostatic_pressure, initial_surface, seed_fluid, stretch_columns
+from .kinds import DUMMY, FLUID, WALL
 
-FLUID, WALL, DUMMY = 0, 1, 2
 # wall groups (force probes): the tank's four sides, then one per baffle
 TANK_LEFT, TANK_RIGHT, TANK_BOTTOM, TANK_LID, BAFFLE0 = 0, 1, 2, 3, 4
 TANK_SIDES = {"left": TANK_LEFT, "right": TANK_RIGHT, "bottom": TANK_BOTTOM, "lid": TANK_LID}

@@ -7,12 +7,14 @@ Conventions (PySPH's vocabulary): ``i`` is the particle, ``j`` its neighbour, ``
 
 import warp as wp
 
+from .. import kinds
+
 wp.set_module_options({"enable_backward": False})
 
-# Particle kinds, stored per particle as int32. Particles are ordered [fluid | wall | dummy].
-FLUID = wp.constant(0)
-WALL = wp.constant(1)
-DUMMY = wp.constant(2)
+# Particle kinds (warpsph/kinds.py), stored per particle as int32, ordered [fluid | wall | dummy]
+FLUID = wp.constant(kinds.FLUID)
+WALL = wp.constant(kinds.WALL)
+DUMMY = wp.constant(kinds.DUMMY)
 
 # Row types (per fluid or wall particle, in row_type)
 ROW_UNKNOWN = wp.constant(0)  # fluid: pressure solved by the PPE; wall: submerged
