@@ -91,7 +91,7 @@ elif [ "$mode" = all ]; then
 elif [ "$mode" = study ]; then
   start=$(date +%s)
   # STUDY_CASES (cases/paper), STUDY_DX (default 0.01), STUDY_JOBS (1), STUDY_SET (more --set options, e.g. "--set motion.ramp=0")
-  (cd "$R/.devnew" && timeout "${STUDY_S:-300}" python3 -m warpsph study "${STUDY_CASES:-cases/paper}" --device "$DEV" \
+  (cd "$R/.devnew" && timeout "${STUDY_S:-300}" python3 -m warpsph_studies study "${STUDY_CASES:-cases/paper}" --device "$DEV" \
      --jobs "${STUDY_JOBS:-1}" --spacing ${STUDY_DX:-0.01} --checkpoint-interval 1.404 --runs /tmp/study_runs --out /tmp/study_runs/report \
      --set output.snapshot_interval=8.53632 --set output.walls=false ${STUDY_SET:-}) > "$O/study_log.txt" 2>&1
   echo "study dx=${STUDY_DX:-0.01} jobs=${STUDY_JOBS:-1} set=${STUDY_SET:-} rc=$? wall $(( $(date +%s) - start )) s" >> "$O/study_log.txt"

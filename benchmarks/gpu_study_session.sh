@@ -14,7 +14,7 @@ export PYTHONUNBUFFERED=1 PYTHONPATH=$PWD:${PYTHONPATH:-}
 nvidia-smi --query-gpu=name,driver_version --format=csv > "$O/gpu.txt" 2>&1
 # one case at a time on the one GPU (JOBS=7: all at once, measured slower); snapshots only at 0, 6.08 T,
 # 12.16 T, 18.24 T (Fig. 5)
-timeout "$LIM" python3 -m warpsph study cases/paper --device cuda --jobs "${JOBS:-1}" --spacing "$DX" \
+timeout "$LIM" python3 -m warpsph_studies study cases/paper --device cuda --jobs "${JOBS:-1}" --spacing "$DX" \
   --runs /tmp/study_runs --out /tmp/study_runs/report \
   --set output.snapshot_interval=8.53632 --set output.walls=false > "$O/study_log.txt" 2>&1
 echo "study rc=$?" >> "$O/study_log.txt"

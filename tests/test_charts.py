@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from conftest import DATA, ROOT, cuda_available
-from warpsph.charts import metrics as M
-from warpsph.charts import pool, stability
+from warpsph_studies.charts import metrics as M
+from warpsph_studies.charts import pool, stability
 
 DX = 0.01
 

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import make_case
 
-from benchmarks.linear_sloshing import (
+from warpsph_studies.linear_sloshing import (
     DEPTH, G, L_TANK, RHO, free_wave, natural_frequency, sway, wall_elevation_amplitude,
     wall_pressure_amplitude,
 )
@@ -37,7 +37,7 @@ def test_series_meets_the_wall_elevation():
 def test_viscous_decay_and_its_fit():
     """The boundary-layer decay of mode 1 in this tank: 5.25e-3 1/s for water (the bulk's 2 nu k^2 is
     1.2e-4 of it), growing as sqrt(nu); fit_decay reads a damped cosine's rate back, and a grow."""
-    from benchmarks.linear_sloshing import fit_decay, viscous_decay_rate
+    from warpsph_studies.linear_sloshing import fit_decay, viscous_decay_rate
 
     k = math.pi / L_TANK
     assert viscous_decay_rate(1e-6) == pytest.approx(5.25e-3, rel=0.01)

@@ -70,7 +70,7 @@ def test_ctrl_c_writes_checkpoint_and_exits(tmp_path):
 def test_a_cut_study_run_goes_on_from_its_checkpoint(tmp_path):
     """`warpsph study --checkpoint-interval`: a run cut short (its worker killed, the study's time limit)
     resumes from its checkpoint when the study is run again, and ends as one that ran through."""
-    from warpsph.study import run_one
+    from warpsph_studies.study import run_one
 
     case = tmp_path / "tiny.toml"
     case.write_text(TINY.replace("end = 0.05", "end = 0.2"))

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from warpsph.config import CaseError, load_case
-from warpsph.study import discover, spacing_tag
-from warpsph.study_report import PERIOD, collect, fluctuation_amplitude, low_pass, table_markdown
+from warpsph_studies.study import discover, spacing_tag
+from warpsph_studies.study_report import PERIOD, collect, fluctuation_amplitude, low_pass, table_markdown
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER = os.path.join(ROOT, "cases", "paper")

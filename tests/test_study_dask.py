@@ -11,8 +11,8 @@ import time
 import pytest
 
 from warpsph.config import CaseError
-from warpsph.study import run_study
-from warpsph.study_report import collect
+from warpsph_studies.study import run_study
+from warpsph_studies.study_report import collect
 
 TINY = """name = "{name}"
 [time]

@@ -1,7 +1,9 @@
 """Command line: ``warpsph run CASE.toml [--device cpu|cuda] [--out DIR] [--set KEY=VALUE ...] [--quiet]
 [--checkpoint-interval S] [--view [--host H] [--port P]]``, ``warpsph run --resume DIR``,
-``warpsph check CASE.toml``, ``warpsph view RUN_DIR [--host H] [--port P]`` (play a run back) and
-``warpsph chart accuracy|stability [--device D] [--jobs N] [--quick] [--out DIR]`` (warpsph/charts).
+``warpsph check CASE.toml`` and ``warpsph view RUN_DIR [--host H] [--port P]`` (play a run back).
+Tools built on the core add their own commands through the ``warpsph.commands`` entry points (the
+studies package: ``warpsph study``, ``warpsph chart``): each names a function that adds its sub-parser
+and sets ``handler`` (args -> exit code) on it.
 
 Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 the run became unstable
 (diagnosis on stderr and in summary.json; outputs so far are kept), 130 interrupted.
@@ -15,7 +17,6 @@ import os
 import sys
 import tempfile
 
-from .sweeps import SchedulerUnreachable
 from .config import CaseError, load_case
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
@@ -48,29 +49,16 @@ def _parser() -> argparse.ArgumentParser:
     view = sub.add_parser("view", help="play a finished run back in a browser, from its snapshots and probes")
     view.add_argument("run_dir", metavar="RUN_DIR")
     _view_args(view)
-    st = sub.add_parser("study", help="run a folder of cases (the paper's baffle study: cases/paper) and write "
-                        "its figures and table")
-    st.add_argument("cases_dir", metavar="CASES_DIR")
-    st.add_argument("--spacing", type=float, nargs="+", default=[0.01], metavar="DX",
-                    help="particle spacings [m] to run every case at (default 0.01; two show convergence)")
-    st.add_argument("--end", type=float, default=None, metavar="SECONDS", help="simulated end time (default: the cases')")
-    st.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    st.add_argument("--jobs", type=int, default=1, help="runs at a time (local Dask worker processes)")
-    st.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                    help="submit the runs to a running Dask scheduler (tcp://host:8786) instead of local workers")
-    st.add_argument("--runs", default=os.path.join("runs", "study"), help="where the runs go (default runs/study)")
-    st.add_argument("--out", default="docs", help="where the figures and table go (default docs)")
-    st.add_argument("--window-start", type=float, default=5.0, metavar="PERIODS",
-                    help="fluctuation window starts after this many forcing periods (default 5)")
-    st.add_argument("--checkpoint-interval", type=float, default=0.0, metavar="SECONDS",
-                    help="each run writes a checkpoint this often [s simulated]; a cut run then goes on "
-                    "from it when the study is run again (default 0: a cut run starts over)")
-    st.add_argument("--report-only", action="store_true", help="no runs: figures and table from RUNS as they are")
-    st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
-    from .charts.command import add_chart_parser
-
-    add_chart_parser(sub)
+    for register in _plugins():  # the tools built on the core (warpsph_studies: study, chart) add theirs
+        register(sub)
     return p
+
+
+def _plugins():
+    """The ``register(subparsers)`` functions of the installed ``warpsph.commands`` entry points."""
+    from importlib.metadata import entry_points
+
+    return [ep.load() for ep in sorted(entry_points(group="warpsph.commands"), key=lambda e: e.name)]
 
 
 def _view_args(p, flag=None, help_text=None):
@@ -134,12 +122,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "check":
             return _check(load_case(args.case, args.overrides), args.case)
-        if args.command == "study":
-            return _study(args)
-        if args.command == "chart":
-            from .charts.command import run_chart
-
-            return run_chart(args)
+        if getattr(args, "handler", None) is not None:
+            return args.handler(args)
         if args.command == "view":
             return _viewer("viewer.playback").serve(args.run_dir, host=args.host, port=args.port)
         if args.resume:
@@ -168,32 +152,6 @@ def main(argv=None) -> int:
     except CaseError as err:
         print(f"warpsph: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except SchedulerUnreachable as err:  # a --scheduler nobody answers at: bad input too, one line
-        print(f"warpsph: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-
-
-def _study(args) -> int:
-    from .study import run_study
-    from .study_report import PERIOD, write_report
-
-    if args.jobs < 1:
-        raise CaseError(f"--jobs = {args.jobs}: must be >= 1")
-    if args.checkpoint_interval < 0:
-        raise CaseError(f"--checkpoint-interval = {args.checkpoint_interval}: must be >= 0")
-    if not os.path.isdir(args.cases_dir):
-        raise CaseError(f"{args.cases_dir}: not a folder of case files")
-    if not args.report_only:
-        if args.device == "cuda":
-            _device("cuda")
-        run_study(args.cases_dir, args.runs, args.spacing, args.end, args.device, args.jobs, args.overrides,
-                  log=lambda m: print(m, file=sys.stderr, flush=True), scheduler=args.scheduler,
-                  checkpoint_interval=args.checkpoint_interval)
-    rep = write_report(args.runs, args.out, window_start=args.window_start * PERIOD)
-    print(rep["table"])
-    for f in rep["files"]:
-        print(f"wrote {f}")
-    return 0
 
 
 def _check(case, path) -> int:

@@ -10,7 +10,7 @@ of it), 2D, water (1000 kg/m^3, nu = 1e-6 m^2/s), its CFL time step (factor 1, a
 pressure to ``max_error`` % of density error, walls of boundary particles (Akinci et al. 2012;
 ``--boundary volume-maps``: Bender et al. 2019). The front is
 the largest x of the fluid plus dx/2, as our front probe reads it, sampled every 5 ms; its error
-against Koshizuka & Oka is the accuracy chart's (warpsph.charts.metrics.ko_front_error). Wall time
+against Koshizuka & Oka is the accuracy chart's (warpsph_studies.charts.metrics.ko_front_error). Wall time
 is the simulation's loop (``SimulatorBase.run``), set-up aside; the sampling's own cost (a Python
 loop over the particles every 5 ms) is timed apart and taken off.
 
@@ -122,7 +122,7 @@ def _child(method: str, ratio: int, end: float, max_error: float, boundary: str)
     """The dam break, in this process (pysplishsplash imported here): the front every 5 ms."""
     import numpy as np
 
-    from warpsph.charts.metrics import ko_front_error
+    from warpsph_studies.charts.metrics import ko_front_error
 
     dx = A / ratio
 
@@ -233,7 +233,7 @@ def run_ours(ratio: int, end: float, device: str = "cpu") -> dict:
     process, in the same record format (its wall time is summary.json's loop time)."""
     import numpy as np
 
-    from warpsph.charts.metrics import ko_front_error
+    from warpsph_studies.charts.metrics import ko_front_error
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     out = tempfile.mkdtemp(prefix="warpsph_dam_break_")

@@ -1,5 +1,5 @@
 """Run a matrix of cases, each as ``warpsph run`` in its own process, as tasks of a Dask cluster
-(``warpsph.sweeps``: N local workers, or a running scheduler); one JSON record each.
+(``warpsph_studies.sweeps``: N local workers, or a running scheduler); one JSON record each.
 
 A run is the command line a user would type (``warpsph run CASE --device D --out DIR --set ...``),
 so that a run stopped by a guard is a result (exit 3, diagnosis in summary.json), a crash is a
@@ -22,10 +22,25 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from .. import __version__, sweeps
-from ..io.outputs import write_json_atomic
+from warpsph import __version__
+from .. import sweeps
+from warpsph.io.outputs import write_json_atomic
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import warpsph
+
+# the folder holding the warpsph and warpsph_studies packages that run here: the runs' processes import the same
+CODE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(warpsph.__file__)))
+
+
+def repo_path(rel: str) -> str:
+    """A shipped case file (``cases/...``) of the charts, from the folder the command runs in (the
+    repository's root, where ``cases/`` is); a one-line error when it is not there."""
+    path = os.path.abspath(rel)
+    if not os.path.exists(path):
+        from warpsph.config import CaseError
+
+        raise CaseError(f"{rel}: not found here ({os.getcwd()}); run the charts from the folder holding cases/")
+    return path
 
 # the guards of warpsph/runner.py, by the words of their diagnosis (the first that matches)
 GUARDS = [
@@ -73,7 +88,7 @@ def command_line(spec: Spec, out_dir: str) -> list[str]:
 
 def _shown(args) -> str:
     def q(a):
-        a = os.path.relpath(a, ROOT) if os.path.isabs(a) and a.startswith(ROOT) else a
+        a = _relative(a) if os.path.isabs(a) else a
         return a if re.fullmatch(r"[A-Za-z0-9_./=+:,-]+", a) else "'" + a.replace("'", "'\\''") + "'"
     return "warpsph " + " ".join(q(a) for a in args)
 
@@ -85,7 +100,7 @@ def _spec_dict(spec: Spec) -> dict:
 def _run_process(args, timeout: float | None) -> tuple[int | None, str]:
     """Run ``warpsph ARGS``; at the timeout send Ctrl-C (the run checkpoints and exits 130), and kill
     it 60 s later if it is still there. Returns (exit code or None when killed, stderr)."""
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=CODE_DIR + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "warpsph", *args], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, env=env, preexec_fn=sweeps.child_setup())
     try:
@@ -146,7 +161,7 @@ def run_one(spec: Spec, work_dir: str, timeout: float | None, jobs: int, checkpo
     m = re.match(r"t = ([0-9.eE+-]+) s", diagnosis)
     return {
         "id": spec.id, "study": spec.study, "case_name": spec.case_name, "labels": spec.labels,
-        "case": os.path.relpath(spec.case, ROOT) if spec.case.startswith(ROOT) else spec.case,
+        "case": _relative(spec.case),
         "overrides": spec.overrides, "command": _shown(args), "run_dir": out,
         "repeat": _shown(command_line(spec, os.path.join("runs", spec.file_name[:-5]))),
         "device": spec.device, "device_name": summary.get("device_name", ""), "jobs": jobs,
@@ -161,7 +176,7 @@ def run_one(spec: Spec, work_dir: str, timeout: float | None, jobs: int, checkpo
         "wall_contacts": summary.get("wall_contacts"),
         "wall_escapes": summary.get("wall_escapes"),
         "host": platform.node(), "host_cpus": os.cpu_count(), "warpsph_version": __version__,
-        "commit": source_commit(),
+        "code": code_hash(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
 
@@ -283,17 +298,29 @@ def _measure(spec: Spec, rec: dict, measure) -> None:
         rec["measure_error"] = f"{type(err).__name__}: {err}"
 
 
+def _relative(path: str) -> str:
+    """A path under the folder the command runs in, relative to it; any other as given."""
+    here = os.getcwd()
+    return os.path.relpath(path, here) if os.path.isabs(path) and path.startswith(here + os.sep) else path
+
+
 @functools.lru_cache(maxsize=1)
-def source_commit() -> str:
-    """The commit of the code that ran ("+ changes" when warpsph/ differs from it), or ""."""
-    try:
-        head = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "--", "warpsph"], capture_output=True,
-                               text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return head + (" + changes" if head and dirty else "")
+def code_hash() -> str:
+    """The simulator that ran, as a content hash: the first 12 hex digits of SHA-256 over the
+    warpsph package's Python files (their paths and bytes, sorted). Two records with the same hash
+    ran the same core, whatever the checkout or installation."""
+    import hashlib
+
+    root = os.path.dirname(os.path.abspath(warpsph.__file__))
+    h = hashlib.sha256()
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(f for f in files if f.endswith(".py")):
+            path = os.path.join(folder, name)
+            h.update(os.path.relpath(path, root).encode() + b"\0")
+            with open(path, "rb") as f:
+                h.update(f.read())
+    return h.hexdigest()[:12]
 
 
 def _file_name(run_id: str) -> str:

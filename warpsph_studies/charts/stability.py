@@ -14,9 +14,9 @@ import os
 
 import numpy as np
 
-from ..config import load_case
+from warpsph.config import load_case
 from . import metrics, runs
-from .pool import ROOT, Spec
+from .pool import Spec, repo_path
 
 SLOSHING_PERIOD = 1.404  # [s] the forcing period of cases/sloshing.toml
 
@@ -101,7 +101,7 @@ def matrix(quick: bool, device: str, cases=None, variants=None, extra=()) -> tup
     for name, c in CASES.items():
         if cases and name not in cases:
             continue
-        path = os.path.join(ROOT, c["file"])
+        path = repo_path(c["file"])
         base = c["quick" if quick else "full"] + list(extra)
         case = load_case(path, base)
         every = snapshot_every(max(1, round(case.time.end / case.time.output_interval)))
@@ -127,7 +127,7 @@ def matrix(quick: bool, device: str, cases=None, variants=None, extra=()) -> tup
 
 
 def measure(spec: Spec, rec: dict) -> dict:
-    """The measures of one run, from its folder (definitions: warpsph/charts/metrics.py).
+    """The measures of one run, from its folder (definitions: warpsph_studies/charts/metrics.py).
     Over the frames (snapshots and the dumped state of a stopped run): max speed; at the last frame
     and at their worst: pressure jitter / (rho g h), clustering, voids, particles through walls;
     for the still tank also the hydrostatic errors."""

@@ -15,14 +15,16 @@ import shlex
 import subprocess
 import sys
 
-from ..config import CaseError
-from ..io.outputs import write_json_atomic
+from warpsph.config import CaseError
+from warpsph.io.outputs import write_json_atomic
 
 DEVICES = ("cpu", "cuda")
 
 
-def add_chart_parser(sub) -> None:
+def add_chart_parser(sub, handler=None) -> None:
+    """Add ``chart accuracy|stability``; ``handler`` (args -> exit code) is what runs them (run_chart)."""
     chart = sub.add_parser("chart", help="speed-against-accuracy chart or stability map (runs a matrix of cases)")
+    chart.set_defaults(handler=handler or run_chart)
     kinds = chart.add_subparsers(dest="chart", required=True, parser_class=type(chart))
     for name, text in (("accuracy", "error against wall time over resolution, pressure solver, tolerance, device"),
                        ("stability", "stressing cases over time step, shifting, kernel correction, turbulence, "
@@ -112,11 +114,11 @@ def run_chart(args) -> int:
         stem = name + ("_quick" if quick else "")
     else:
         devices = _devices(args.device)
-        from ..config import load_case  # validate the overrides once, with a one-line error
+        from warpsph.config import load_case  # validate the overrides once, with a one-line error
 
         for c in study.CASES.values():
             if c.get("file"):
-                load_case(os.path.join(pool.ROOT, c["file"]), args.overrides)
+                load_case(pool.repo_path(c["file"]), args.overrides)
                 break
         if name == "accuracy":
             specs = accuracy.matrix(quick, devices, work, cases, args.overrides, log=notes.append)

@@ -7,7 +7,7 @@ Validation cases and their error:
 - still_tank: after 2 s, the largest relative error of the pressure against rho g (h - y), h the
   water's depth the case asked for, on the vertical line at mid-tank, below the top row
   (metrics.hydrostatic_line_error, as tests/test_still_tank.py).
-- sloshing_period: a free mode-1 standing wave, benchmarks/linear_sloshing.py's free_wave (tank 0.4 m
+- sloshing_period: a free mode-1 standing wave, linear_sloshing.free_wave (tank 0.4 m
   long, 0.2 m deep, its amplitude and length of run, its gauge and its fit of the period), as a case
   file run by ``warpsph run``: |T_measured / T_linear theory - 1|.
 The factors: resolution (particles.spacing), pressure solver (cg: CG with the multigrid preconditioner,
@@ -16,16 +16,15 @@ the default; cg-diag: CG with the diagonal one; jacobi), tolerance, device.
 
 from __future__ import annotations
 
-import importlib
 import math
 import os
-import sys
 
 import numpy as np
 
-from ..config import Solver, case_from_dict, dump_toml, load_case, resolve_preconditioner
+from warpsph.config import Solver, case_from_dict, dump_toml, load_case, resolve_preconditioner
+from .. import linear_sloshing as ls
 from . import metrics, runs
-from .pool import ROOT, Spec
+from .pool import Spec, repo_path
 
 A = 0.146  # [m] the dam-break column's width
 SOLVERS_FULL = [(s, tol) for s in ("cg", "cg-diag", "jacobi") for tol in (1e-3, 1e-4, 1e-5)]
@@ -71,35 +70,20 @@ CASES = {
 }
 
 
-def linear_sloshing():
-    """benchmarks/linear_sloshing.py (theory, the free-wave case and the period fit), or None with the
-    reason when it is not there."""
-    if ROOT not in sys.path:
-        sys.path.insert(0, ROOT)
-    try:
-        mod = importlib.import_module("benchmarks.linear_sloshing")
-    except ImportError as err:
-        return None, f"benchmarks/linear_sloshing.py cannot be imported ({err})"
-    missing = [f for f in ("natural_frequency", "fit_frequency", "base_case") if not hasattr(mod, f)]
-    if missing:
-        return None, f"benchmarks/linear_sloshing.py lacks {', '.join(missing)}"
-    return mod, ""
-
-
-def _free_wave_settings(ls) -> dict:
+def _free_wave_settings() -> dict:
     """amplitude, periods (and seeding, where it has one) as linear_sloshing.free_wave's defaults."""
     import inspect
 
-    par = inspect.signature(ls.free_wave).parameters if hasattr(ls, "free_wave") else {}
+    par = inspect.signature(ls.free_wave).parameters
     out = {"amplitude": 0.005, "periods": 2.2}
     out.update({k: par[k].default for k in ("amplitude", "periods", "seeding") if k in par})
     return out
 
 
-def _free_wave_case(ls, spacing: float, folder: str) -> str:
+def _free_wave_case(spacing: float, folder: str) -> str:
     """Write linear_sloshing.free_wave's case (its defaults, sampled every 10 ms, a gauge 3 spacings
     from the left wall) at this spacing; return its path."""
-    fw = _free_wave_settings(ls)
+    fw = _free_wave_settings()
     t1 = 2 * math.pi / ls.natural_frequency(1)
     d = ls.base_case(spacing, fw["periods"] * t1, 0.01)
     d["name"] = "sloshing_period"
@@ -121,19 +105,14 @@ def matrix(quick: bool, devices: list[str], work_dir: str, cases=None, extra=(),
     for name, c in CASES.items():
         if cases and name not in cases:
             continue
-        if c["file"] is None:
-            ls, why = linear_sloshing()
-            if ls is None:
-                log(f"sloshing_period left out: {why}")
-                continue
         for dx in c["quick" if quick else "full"]:
             if c["file"]:
-                path = os.path.join(ROOT, c["file"])
+                path = repo_path(c["file"])
                 case = load_case(path)
                 default = (solver_label(case.solver, fluid_estimate(case, dx)), case.solver.tolerance,
                            case.particles.spacing)
             else:
-                path = _free_wave_case(ls, dx, os.path.join(work_dir, "cases"))
+                path = _free_wave_case(dx, os.path.join(work_dir, "cases"))
                 default = (solver_label(Solver(), fluid_estimate(load_case(path), dx)), Solver().tolerance,
                            c["default_spacing"])
             end = load_case(path, c["overrides"] + list(extra)).time.end
@@ -169,9 +148,6 @@ def measure(spec: Spec, rec: dict) -> dict:
                                              case.density, case.g)
         return {"error": err, "t": last["t"]}
     if spec.case_name == "sloshing_period":
-        ls, why = linear_sloshing()
-        if ls is None:
-            raise RuntimeError(why)
         pr = runs.probes(d)
         case = runs.run_case(d)
         t, eta = pr["t"], pr["eta"]

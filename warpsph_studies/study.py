@@ -24,7 +24,7 @@ import sys
 import time
 
 from . import sweeps
-from .config import CaseError, load_case, tomllib
+from warpsph.config import CaseError, load_case, tomllib
 
 
 def spacing_tag(dx: float) -> str:

@@ -23,7 +23,7 @@ def _provenance(records: list[dict]) -> str:
     hosts = sorted({r["host"] for r in records})
     dates = sorted(r["date"] for r in records)
     jobs = sorted({r["jobs"] for r in records})
-    versions = sorted({r["warpsph_version"] + (f" ({r['commit']})" if r.get("commit") else "") for r in records})
+    versions = sorted({r["warpsph_version"] + (f" ({r.get('commit') or 'code ' + r['code']})" if r.get("commit") or r.get("code") else "") for r in records})
     fluid = [r["particles"].get("fluid") for r in records if r.get("particles")]
     size = f"{min(fluid)} to {max(fluid)} fluid particles" if fluid else "no particle counts"
     loads = [v for r in records for v in r.get("load_average") or [] if v is not None]
@@ -54,7 +54,7 @@ def accuracy_page(records: list[dict], png: str, regenerate: str, quick: bool, n
     out += ["## Errors", ""]
     for name, c in accuracy.CASES.items():
         if name in ans:
-            out.append(f"- **{name}**: {c['error']} (warpsph/charts/accuracy.py says how it is read).")
+            out.append(f"- **{name}**: {c['error']} (warpsph_studies/charts/accuracy.py says how it is read).")
     out += ["", "## Which setting gives a stated accuracy fastest", "",
             "| case | stated accuracy | fastest run | wall time [s] | its error |", "| --- | --- | --- | --- | --- |"]
     for name, a in ans.items():

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import tomllib
-from ..io.outputs import read_probes
-from ..io.vtk import read_vtu
+from warpsph.config import tomllib
+from warpsph.io.outputs import read_probes
+from warpsph.io.vtk import read_vtu
 
 
 @dataclass

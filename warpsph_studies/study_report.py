@@ -167,7 +167,7 @@ def pressure_figures(runs_dir: str, out_dir: str, tags: list[str]) -> list[str]:
 
 def _snapshot_near(run_dir: str, t_want: float):
     """(time, fluid points, pressure) of the fluid snapshot nearest t_want, or None."""
-    from .io.vtk import read_vtu
+    from warpsph.io.vtk import read_vtu
 
     pvd = os.path.join(run_dir, "particles.pvd")
     if not os.path.isfile(pvd):
