@@ -5,11 +5,11 @@
 #   makes .devnew/ (HEAD's warpsph, cases, benchmarks), .devbase/ (BEFORE_COMMIT, default 2990824:
 #   row-major lists, one atomic a row, a 128 x 128 hash grid) and .devcap/ (CAPTURE_COMMIT, default
 #   6d73d9d: the step with host reads), all excluded from git; each gets HEAD's benchmarks, so all
-#   are timed by the same script. Needs .devwarp/ as in ../shared/device/README.md and .devdeps/: the
+#   are timed by the same script. Needs .devwarp/ (a Warp wheel for the host, staged in three parts: the host takes at most 64 MiB a call) and .devdeps/: the
 #   dependencies the GPU host lacks, unpacked from their wheels for its Python (3.12): msgspec, tomli-w,
 #   distributed and what it needs (`pip download --python-version 3.12 --only-binary=:all: --platform
 #   manylinux2014_x86_64 msgspec tomli-w distributed -d W`, then unzip each wheel into .devdeps; 23 MB).
-# There: the staging calls of that README (keep.sh of a, keep.sh of b), then with carry
+# There: the staging calls of .devwarp (keep.sh of a, keep.sh of b), then with carry
 #   [".devwarp/c", ".devdeps", ".devnew", ".devbase", ".devcap", ".devviewer/site"]
 #   source .devwarp/c/install.sh && export PYTHONPATH=$PWD/.devdeps:$PYTHONPATH && bash .devnew/benchmarks/gpu_session.sh run
 #   (about 9 minutes: the step benchmarks) and, on the warm machine, the same with `... gpu_session.sh more`
@@ -32,7 +32,7 @@ if [ "$mode" = prepare ]; then
   rm -rf .devbase .devnew .devcap && mkdir .devbase .devnew .devcap
   git archive "$before" warpsph cases | tar -x -C .devbase
   git archive "$capture" warpsph cases | tar -x -C .devcap
-  git archive HEAD warpsph cases benchmarks viewer | tar -x -C .devnew
+  git archive HEAD warpsph warpsph_studies cases benchmarks viewer | tar -x -C .devnew
   rm -rf .devnew/benchmarks/results && cp -r .devnew/benchmarks .devbase/ && cp -r .devnew/benchmarks .devcap/
   git rev-parse --short "$before" > .devbase/COMMIT && git rev-parse --short "$capture" > .devcap/COMMIT
   git rev-parse --short HEAD > .devnew/COMMIT
