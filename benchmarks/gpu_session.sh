@@ -22,6 +22,8 @@
 # `study` (about 4 minutes): the seven-case baffle study at 10 mm (STUDY_DX: one or more spacings), 20 periods,
 # one case at a time (study_log.txt, study.tgz: the runs' summaries and probes, study_records.jsonl); each run
 # checkpoints every period, so a call cut by STUDY_S is taken up by the next call on the warm machine.
+# `random` (RANDOM_S, default 500 s): RANDOM_COUNT random cases of tests/random_cases.py, the defaults untouched
+# (benchmarks/random_batch.py), one record line each in random_batch.jsonl.
 # `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
 # rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
@@ -32,7 +34,7 @@ if [ "$mode" = prepare ]; then
   rm -rf .devbase .devnew .devcap && mkdir .devbase .devnew .devcap
   git archive "$before" warpsph cases | tar -x -C .devbase
   git archive "$capture" warpsph cases | tar -x -C .devcap
-  git archive HEAD warpsph warpsph_studies cases benchmarks viewer | tar -x -C .devnew
+  git archive HEAD warpsph warpsph_studies cases benchmarks viewer tests/random_cases.py | tar -x -C .devnew
   rm -rf .devnew/benchmarks/results && cp -r .devnew/benchmarks .devbase/ && cp -r .devnew/benchmarks .devcap/
   git rev-parse --short "$before" > .devbase/COMMIT && git rev-parse --short "$capture" > .devcap/COMMIT
   git rev-parse --short HEAD > .devnew/COMMIT
@@ -97,6 +99,11 @@ elif [ "$mode" = study ]; then
   echo "study dx=${STUDY_DX:-0.01} jobs=${STUDY_JOBS:-1} set=${STUDY_SET:-} rc=$? wall $(( $(date +%s) - start )) s" >> "$O/study_log.txt"
   for p in $(pgrep -f "m warpsph run .*(cases/paper/|--resume /tmp/study_runs)"); do kill "$p"; done  # a cut study's runs
   sleep 1; tar czf "$O/study.tgz" --exclude=snapshots --exclude=checkpoint.npz -C /tmp study_runs
+elif [ "$mode" = random ]; then
+  # RANDOM_COUNT random cases (benchmarks/random_batch.py; RANDOM_SET e.g. "--particles 8000 30000 --periods 5")
+  (cd "$R/.devnew" && timeout "${RANDOM_S:-500}" python3 -m benchmarks.random_batch --device "$DEV" --count "${RANDOM_COUNT:-50}" \
+     --jobs "${RANDOM_JOBS:-1}" --out "$O/random_batch.jsonl" ${RANDOM_SET:-}) > "$O/random_log.txt" 2>&1
+  echo "rc=$?" >> "$O/random_log.txt"
 elif [ "$mode" = 4m ]; then
   b step_sloshing_4M_ramp .devnew 70 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
     --set motion.ramp=1.404 --label "4M, smooth start"
