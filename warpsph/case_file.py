@@ -27,7 +27,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .schema import *  # noqa: F401,F403 - the schema's Structs
-from .schema import _MISSING, _NAME_RE, _RESERVED
+from .schema import _MISSING, _RESERVED, FIELD_ERROR
 
 
 # ----------------------------------------------------------------- formatting helpers
@@ -130,6 +130,9 @@ def _parse_path(p: str) -> list:
 def _rewrite(err: msgspec.ValidationError, data: dict, source: str):
     msg, path = _AT_RE.match(str(err)).groups()
     tokens = _parse_path(path or "")
+    if msg.startswith(FIELD_ERROR):  # a table's own check (schema.field_error): its key, value, problem
+        field, problem = msg[len(FIELD_ERROR):].split(": ", 1)
+        _fail(source, tokens + [field], _lookup(data, tokens + [field]), problem)
     if m := re.match(r"Object contains unknown field `(.*)`", msg):
         where, allowed = _dotted(tokens) or "the top level", _allowed(tokens, _lookup(data, tokens))
         hint = (" (reserved for a later version, not supported yet)" if not tokens and
@@ -169,13 +172,11 @@ MAX_PARTICLES = 1e8  # about 80 GiB at ~830 bytes a particle: the largest card w
 
 
 def _check(c: Case, src: str):
-    """Semantic (cross-field) checks, after the type/range checks of msgspec."""
+    """The checks across tables (each table's own are its ``__post_init__`` in schema.py), after
+    msgspec's type and range checks."""
     _check_finite(case_to_dict(c), [], src)
     L, H, dx = c.tank.length, c.tank.height, c.particles.spacing
     tol = 1e-9 * max(L, H)
-    if c.time.output_interval > c.time.end:
-        _fail(src, ["time", "output_interval"], c.time.output_interval,
-              f"must not exceed time.end = {_fmt(c.time.end)}")
     if min(L, H) < 4 * dx * (1 - 1e-9):
         _fail(src, ["particles", "spacing"], dx, f"too coarse for tank {_fmt(L)} x {_fmt(H)} m "
               "(need at least 4 spacings across)")
@@ -186,8 +187,6 @@ def _check(c: Case, src: str):
               f"{_fmt(H)} m, more than the {MAX_PARTICLES:.0e} one device holds")
     tank = f"outside the tank (0..{_fmt(L)}, 0..{_fmt(H)})"
     for i, b in enumerate(c.fluid):
-        if not all(lo < hi for lo, hi in zip(b.min, b.max)):
-            _fail(src, ["fluid", i, "max"], b.max, f"must be greater than min {_fmt(b.min)}")
         for k, p in (("min", b.min), ("max", b.max)):
             if not (-tol <= p[0] <= L + tol and -tol <= p[1] <= H + tol):
                 _fail(src, ["fluid", i, k], p, tank)
@@ -242,9 +241,6 @@ def _check(c: Case, src: str):
                   f"shorter than 4 spacings ({_fmt(4 * dx)} m)")
     seen: dict[str, int] = {}
     for i, p in enumerate(c.probes):
-        if not _NAME_RE.fullmatch(p.name):
-            _fail(src, ["probes", i, "name"], p.name,
-                  "must match [A-Za-z_][A-Za-z0-9_]* (it becomes a CSV column)")
         for col in probe_columns(p):
             if col in seen:
                 also = "" if col == p.name else f" (its column {col!r})"
@@ -252,11 +248,7 @@ def _check(c: Case, src: str):
                       f"duplicate probe name{also} (also probes[{seen[col]}])")
             seen[col] = i
         if isinstance(p, ForceProbe):
-            m = FORCE_GROUP_RE.fullmatch(p.group)
-            if not m:
-                _fail(src, ["probes", i, "group"], p.group,
-                      'expected "tank", "tank:left", "tank:right", "tank:bottom", "tank:lid" or "baffle:K" '
-                      "(K the index in [[baffles]])")
+            m = FORCE_GROUP_RE.fullmatch(p.group)  # its form is the probe's own check (schema.ForceProbe)
             if m[2] is not None and int(m[2]) >= len(c.baffles):
                 _fail(src, ["probes", i, "group"], p.group, f"no such baffle (the case has {len(c.baffles)})")
             if m[1] == "lid" and not c.tank.closed:

@@ -37,7 +37,23 @@ class CaseError(Exception):
 
 
 class _Table(msgspec.Struct, forbid_unknown_fields=True):
-    """Base of all case tables: unknown keys are errors."""
+    """Base of all case tables: unknown keys are errors. A table's own checks (those that read no
+    other table) are its ``__post_init__``, raising :func:`field_error`; the checks across tables
+    are ``case_file._check``."""
+
+
+def field_error(field: str, problem: str) -> ValueError:
+    """The error a table's ``__post_init__`` raises for one of its keys: the loader names the key,
+    its value and the problem on one line (``file: fluid[0].max = [0.1, 0.2]: problem``)."""
+    return ValueError(f"{FIELD_ERROR}{field}: {problem}")
+
+
+FIELD_ERROR = "field error: "
+
+
+def _finite(*values) -> bool:
+    """All finite (the loader reports a non-finite value itself, before any table's check)."""
+    return all(math.isfinite(v) for v in values)
 
 
 class Time(_Table):
@@ -48,6 +64,10 @@ class Time(_Table):
     dt_max: Annotated[Pos, Meta(description="upper bound on dt [s]")] = 1e-3
     viscous_number: Annotated[float, Meta(gt=0, le=0.5, description="dt <= viscous_number dx^2 / (nu + nu_t)")] = 0.125
     force_number: Annotated[float, Meta(gt=0, le=1, description="dt <= force_number sqrt(dx / g)")] = 0.25
+
+    def __post_init__(self):
+        if _finite(self.end, self.output_interval) and self.output_interval > self.end:
+            raise field_error("output_interval", f"must not exceed time.end = {self.end!r}")
 
 
 class Particles(_Table):
@@ -69,6 +89,10 @@ class FluidBlock(_Table):
     """[[fluid]]: an axis-aligned block of water, corners in the tank frame."""
     min: Annotated[Vec2, Meta(description="lower-left corner (x, y) of a block of water [m] (lattice cells whose centres lie inside)")]
     max: Annotated[Vec2, Meta(description="upper-right corner (x, y) [m]")]
+
+    def __post_init__(self):
+        if _finite(*self.min, *self.max) and not all(lo < hi for lo, hi in zip(self.min, self.max)):
+            raise field_error("max", f"must be greater than min [{self.min[0]!r}, {self.min[1]!r}]")
 
 
 class FluidProperties(_Table):
@@ -106,6 +130,10 @@ class _Probe(_Table, tag_field="kind"):
     """Base of [[probes]]; ``name`` becomes a CSV column."""
     name: Annotated[str, Meta(description="the probe's CSV column (a force probe's: `<name>_fx`, `<name>_fy`)")]
 
+    def __post_init__(self):
+        if not _NAME_RE.fullmatch(self.name):
+            raise field_error("name", "must match [A-Za-z_][A-Za-z0-9_]* (it becomes a CSV column)")
+
 
 class PressureProbe(_Probe, tag="pressure"):
     """[[probes]] kind="pressure": gauge pressure [Pa] at a point of the tank (NaN with no fluid near)."""
@@ -130,6 +158,12 @@ class ForceProbe(_Probe, tag="force"):
     fluid is positive along the axes; each face's pressure is read half a spacing from its wall particle
     (still water: right wall +rho g H^2/2, bottom -rho g H L; tests/test_force_probes.py)."""
     group: Annotated[str, Meta(description="`\"tank\"`, `\"tank:left\"`, `\"tank:right\"`, `\"tank:bottom\"`, `\"tank:lid\"` or `\"baffle:K\"` (K the index in `[[baffles]]`, from 0)")] = "tank"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not FORCE_GROUP_RE.fullmatch(self.group):
+            raise field_error("group", 'expected "tank", "tank:left", "tank:right", "tank:bottom", "tank:lid" or '
+                              '"baffle:K" (K the index in [[baffles]])')
 
 
 Probe = Union[PressureProbe, WaveGauge, FrontProbe, ForceProbe]
