@@ -49,8 +49,8 @@ def _geometry(case):
 @pytest.mark.parametrize("correction", [True, False])
 def test_gradient_of_linear_field(wp, correction):
     """Corrected gradients are exact for a linear field, at the free surface too; plain ones are not."""
-    from warpsph.kernels.common import SPHParams
-    from warpsph.kernels.correction import pressure_gradient
+    from warpsph.kernels.common import NeighborList, Particles, SPHParams
+    from warpsph.kernels.operators import pressure_gradient
 
     case = make_case(solver={"kernel_correction": correction})
     sim = _geometry(case)
@@ -61,16 +61,12 @@ def test_gradient_of_linear_field(wp, correction):
     s.p.assign(field.astype(np.float32))
 
     @wp.kernel
-    def grad(x: wp.array(dtype=wp.vec2), p: wp.array(dtype=float), kind: wp.array(dtype=wp.int32),
-             row_type: wp.array(dtype=wp.int32), dummy_wall: wp.array(dtype=wp.int32),
-             corr: wp.array(dtype=wp.mat22), nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32),
-             params: SPHParams, out: wp.array(dtype=wp.vec2)):
+    def grad(pa: Particles, nl: NeighborList, params: SPHParams, out: wp.array(dtype=wp.vec2)):
         i = wp.tid()
-        out[i] = pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
+        out[i] = pressure_gradient(i, pa, nl, params)
 
     out = wp.zeros(m.n_fluid, dtype=wp.vec2, device="cpu")
-    wp.launch(grad, dim=m.n_fluid, inputs=[s.x, s.p, m.kind, so.row_type, m.dummy_wall, so.corr, so.nbr,
-                                           so.nbr_count, m.params, out], device="cpu")
+    wp.launch(grad, dim=m.n_fluid, inputs=[so.particles(s), so.nl, m.params], outputs=[out], device="cpu")
     err = np.linalg.norm(out.numpy() - g_true, axis=1) / np.linalg.norm(g_true)
     fs = readback.free_surface_flags(so) != 0
     if correction:
@@ -103,6 +99,7 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     before the particle is put back at dx/4; one that ends dx/8 in front of a face is put back too
     but did not go through; one at dx/3 keeps its place and loses only its wall-ward velocity."""
     from warpsph.kernels import correction
+    from warpsph.kernels.common import StepInputs
     from warpsph.model import Model
     from warpsph.builder import build_particles
 
@@ -123,9 +120,12 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     v = wp.array(np.tile([-1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device="cpu")
     contacts = wp.zeros(3, dtype=wp.int32, device="cpu")
     rects = wp.array(np.array(model.baffle_rectangles, dtype=np.float32), dtype=wp.vec4, device="cpu")
+    step = StepInputs()
+    step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
+    tank = correction.Tank()
+    tank.length, tank.lid, tank.baffles = L, model.tank_lid, rects
     wp.launch(correction.keep_inside_tank, dim=n,
-              inputs=[wp.zeros(n, dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.vec2, device="cpu"),
-                      wp.zeros(1, dtype=wp.vec2, device="cpu"), L, model.tank_lid, rects, model.params],
+              inputs=[wp.zeros(n, dtype=wp.int32, device="cpu"), step, tank, model.params],
               outputs=[x_new, v, contacts], device="cpu")
     c = contacts.numpy()
     assert c[2] == 3, c  # through: left face, right face, baffle
@@ -165,6 +165,7 @@ def test_thin_plate_backstop_keeps_each_side(wp):
     that ends beside it nearer than dx/4 is put back; one above the plate's top may pass over."""
     from warpsph.builder import build_particles
     from warpsph.kernels import correction
+    from warpsph.kernels.common import StepInputs
     from warpsph.model import Model
 
     case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2}])
@@ -180,10 +181,13 @@ def test_thin_plate_backstop_keeps_each_side(wp):
     x_new = wp.array(new, dtype=wp.vec2, device=dev)
     v = wp.array(np.tile([1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device=dev)
     contacts = wp.zeros(3, dtype=wp.int32, device=dev)
+    step = StepInputs()
+    step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=dev)
+    tank = correction.Tank()
+    tank.plates = model.thin_plate_array
     wp.launch(correction.keep_off_thin_plates, dim=n,
-              inputs=[wp.array(old, dtype=wp.vec2, device=dev), wp.zeros(n, dtype=wp.int32, device=dev),
-                      wp.zeros(1, dtype=wp.vec2, device=dev), wp.zeros(1, dtype=wp.vec2, device=dev),
-                      model.thin_plate_array, model.params],
+              inputs=[wp.array(old, dtype=wp.vec2, device=dev), wp.zeros(n, dtype=wp.int32, device=dev), step, tank,
+                      model.params],
               outputs=[x_new, v, contacts], device=dev)
     x, c = x_new.numpy(), contacts.numpy()
     assert x[0, 0] == pytest.approx(0.5 - 0.25 * dx) and x[1, 0] == pytest.approx(0.5 + 0.25 * dx)  # own sides

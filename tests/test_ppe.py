@@ -93,7 +93,11 @@ def _v_cycle(sim, r):
     z = wp.zeros(n, dtype=float, device="cpu")
     scalars = wp.zeros(8, dtype=float, device="cpu")
     go = wp.ones(1, dtype=wp.int32, device="cpu")
-    mg.apply(ra, z, scalars, 0, go)
+    from warpsph.kernels.krylov import SolveControl
+
+    control = SolveControl()
+    control.scalars, control.go = scalars, go
+    mg.apply(ra, z, control, 0)
     return z.numpy().astype(np.float64), float(scalars.numpy()[0])
 
 

@@ -55,6 +55,7 @@ def test_collisions_keep_momentum_and_stop_closing(wp):
     closing speed but for the restitution share, reversed; their total momentum is kept."""
     import warp as wp_
 
+    from warpsph.kernels.common import StepInputs, particles_struct
     from warpsph.kernels.correction import collide_and_drift
     from warpsph.simulation import Simulation
 
@@ -73,7 +74,11 @@ def test_collisions_keep_momentum_and_stop_closing(wp):
     dt = wp_.array([1e-4], dtype=float, device="cpu")
     v_out = wp_.zeros(2, dtype=wp_.vec2, device="cpu")
     x_new = wp_.zeros(2, dtype=wp_.vec2, device="cpu")
-    wp_.launch(collide_and_drift, 2, inputs=[xs, vs, kind, nbr, count, dt, m.params], outputs=[v_out, x_new], device="cpu")
+    step = StepInputs()
+    step.dt = dt
+    pa = particles_struct(xs, vs, None, kind, None)
+    wp_.launch(collide_and_drift, 2, inputs=[pa, m.neighbor_list(nbr, count), step, m.params], outputs=[v_out, x_new],
+               device="cpu")
     vo = v_out.numpy()
     assert vo.sum(0) == pytest.approx(v.sum(0), abs=1e-6)  # momentum
     closing_before, closing_after = v[0, 0] - v[1, 0], vo[0, 0] - vo[1, 0]

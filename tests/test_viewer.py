@@ -26,14 +26,15 @@ ARTIFACTS = os.path.join(ROOT, "test-artifacts")
 # -- colours ------------------------------------------------------------------------------------
 def _colors_on_device(wp, field, x, v, p, kind, row_type, value_range):
     from warpsph.kernels import colors as kc
+    from warpsph.kernels.common import particles_struct
 
     n = len(kind)
     arr = lambda a, dt: wp.array(np.asarray(a), dtype=dt, device="cpu")  # noqa: E731
     points = wp.zeros((n, 3), dtype=wp.float32, device="cpu")
     rgb = wp.zeros((n, 3), dtype=wp.uint8, device="cpu")
+    pa = particles_struct(arr(x, wp.vec2), arr(v, wp.vec2), arr(p, float), arr(kind, wp.int32), arr(row_type, wp.int32))
     wp.launch(kc.particle_colors, dim=n,
-              inputs=[arr(x, wp.vec2), arr(v, wp.vec2), arr(p, float), arr(kind, wp.int32), arr(row_type, wp.int32),
-                      arr(cm.LUT, wp.uint8), arr(cm.PALETTE, wp.uint8), field, arr(value_range, float)],
+              inputs=[pa, arr(cm.LUT, wp.uint8), arr(cm.PALETTE, wp.uint8), field, arr(value_range, float)],
               outputs=[points, rgb], device="cpu")
     return points.numpy(), rgb.numpy()
 

@@ -41,7 +41,7 @@ class FrameRenderer:
         d, n = sim.device, sim.model.n
         self.points = wp.zeros((n, 3), dtype=wp.float32, device=d)
         self.rgb = wp.zeros((n, 3), dtype=wp.uint8, device=d)
-        self.value_range = wp.zeros(5, dtype=float, device=d)  # lo, hi (and field_range's sums)
+        self.value_range = wp.zeros(kc.N_RANGE, dtype=float, device=d)  # lo, hi (and field_range's sums): kc.RANGE_*
         self.lut = wp.array(colormap.LUT, dtype=wp.uint8, device=d)
         self.palette = wp.array(colormap.PALETTE, dtype=wp.uint8, device=d)
 
@@ -60,8 +60,7 @@ class FrameRenderer:
         else:
             self.value_range.assign(np.asarray([*fixed_range, 0.0, 0.0, 0.0], dtype=np.float32))
         wp.launch(kc.particle_colors, dim=m.n,
-                  inputs=[s.x, s.v, s.p, m.kind, sim.solver.row_type, self.lut, self.palette, field,
-                          self.value_range],
+                  inputs=[sim.solver.particles(s), self.lut, self.palette, field, self.value_range],
                   outputs=[self.points, self.rgb], device=d)
         lo, hi = (float(r) for r in self.value_range.numpy()[:2])
         if field not in colormap.SCALAR_FIELDS or lo > hi:

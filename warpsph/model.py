@@ -8,7 +8,7 @@ import numpy as np
 import warp as wp
 
 from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
-from .kernels.common import SPHParams
+from .kernels.common import NeighborList, SPHParams
 from .kernels.neighbors import ThinPlate
 
 
@@ -117,10 +117,18 @@ class Model:
             layout = "slot" if self.device.is_cuda else "particle"
         self.neighbor_layout = layout
         if layout == "slot":  # slot k of every particle together: coalesced reads across threads
-            prm.row_stride, prm.slot_stride, prm.weight_slot_stride = 1, self.n, self.n_fluid
+            self.neighbor_strides = (1, self.n, self.n_fluid)
         else:  # each particle's list contiguous
-            prm.row_stride, prm.slot_stride, prm.weight_slot_stride = cap, 1, 1
+            self.neighbor_strides = (cap, 1, 1)
         self.params = prm
+
+    def neighbor_list(self, index, count) -> NeighborList:
+        """The NeighborList around index (n * max_neighbors,) and count (n,), int32, in this model's
+        layout (row, slot and PPE-weight strides: ``neighbor_strides``)."""
+        nl = NeighborList()
+        nl.index, nl.count = index, count
+        nl.row_stride, nl.slot_stride, nl.weight_slot_stride = self.neighbor_strides
+        return nl
 
     def rest_positions(self) -> np.ndarray:
         """Initial positions [m], shape (n, 2) (walls and dummies: the tank at rest)."""

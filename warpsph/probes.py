@@ -61,6 +61,8 @@ class ProbeSet:
         gx = np.array([self.probes[k].x for k in self._gauges], dtype=np.float32)
         self.gauge_x = wp.array(gx, dtype=float, device=d)
         self.gauge_dy = model.dx / 4.0
+        self.gauge_lines = kp.GaugeLines()
+        self.gauge_lines.x, self.gauge_lines.y0, self.gauge_lines.dy = self.gauge_x, 0.0, self.gauge_dy
         top = model.tank_height + 0.5 * model.tank_length  # run-up above the walls is still read
         self.gauge_points = int(math.ceil(top / self.gauge_dy)) + 1
         self.fraction = wp.zeros((len(self._gauges), self.gauge_points), dtype=float, device=d)
@@ -88,15 +90,14 @@ class ProbeSet:
                 force[k] = per_group[force_groups(self.probes[k].group)].sum(axis=0)
         if self._pressure:
             wp.launch(kp.sample_pressure, dim=len(self._pressure),
-                      inputs=[solver.grid.id, state.x, state.p, m.kind, solver.row_type, m.dummy_wall,
-                              m.side_tag, m.thin_plate_array, self.probe_x, off, m.params],
+                      inputs=[solver.grid.id, solver.particles(state), m.side_tag, m.thin_plate_array, self.probe_x,
+                              off, m.params],
                       outputs=[self.p_values], device=d)
             for k, val in zip(self._pressure, self.p_values.numpy()):
                 out[k] = float(val)
         if self._gauges:
             wp.launch(kp.sample_fluid_fraction, dim=(len(self._gauges), self.gauge_points),
-                      inputs=[solver.grid.id, state.x, self.gauge_x, m.thin_plate_array, 0.0, self.gauge_dy, off,
-                              m.params],
+                      inputs=[solver.grid.id, state.x, self.gauge_lines, m.thin_plate_array, off, m.params],
                       outputs=[self.fraction], device=d)
             for k, f in zip(self._gauges, self.fraction.numpy()):
                 out[k] = surface_height(f, self.gauge_dy)

@@ -36,6 +36,8 @@ class VolumeMonitor:
         top = m.tank_height + 0.5 * m.tank_length
         self.points = int(math.ceil(top / self.dy)) + 1
         self.fraction = wp.zeros((n_st, self.points), dtype=float, device=d)
+        self.stations = kp.GaugeLines()  # the level's vertical lines
+        self.stations.x, self.stations.y0, self.stations.dy = self.station_x, 0.0, self.dy
         self.s0 = None
         self.level0 = None
 
@@ -45,18 +47,19 @@ class VolumeMonitor:
         m, so = self.model, self.solver
         self.sums.zero_()
         wp.launch(diagnostics.sum_inner_kernel_sums, dim=m.n_fluid,
-                  inputs=[so.grid.id, state.x, m.kind, so.row_type, m.dummy_wall, m.side_tag, m.thin_plate_array,
-                          wp.vec2(offset, 0.0), m.params],
+                  inputs=[so.grid.id, so.particles(state), m.side_tag, m.thin_plate_array, wp.vec2(offset, 0.0),
+                          m.params],
                   outputs=[self.sums], device=m.device)
-        s, n = self.sums.numpy()
+        sums = self.sums.numpy()
+        s, n = sums[diagnostics.SUM_KERNEL_SUMS], sums[diagnostics.SUM_ROWS]
         return float(s / n) if n > 0 else math.nan
 
     def mean_level(self, state, offset: float = 0.0) -> float:
         """Mean surface height [m] over the stations (tank frame); the solver's grid must hold state.x."""
         m = self.model
         wp.launch(kp.sample_fluid_fraction, dim=self.fraction.shape,
-                  inputs=[self.solver.grid.id, state.x, self.station_x, m.thin_plate_array, 0.0, self.dy,
-                          wp.vec2(offset, 0.0), m.params],
+                  inputs=[self.solver.grid.id, state.x, self.stations, m.thin_plate_array, wp.vec2(offset, 0.0),
+                          m.params],
                   outputs=[self.fraction], device=m.device)
         levels = np.array([surface_height(f, self.dy) for f in self.fraction.numpy()])
         return float(np.nanmean(levels)) if np.isfinite(levels).any() else math.nan

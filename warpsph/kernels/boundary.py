@@ -7,40 +7,46 @@ wall particle (Eq. 18); walls above the surface count as air (p = 0).
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs, kernel_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
+
+# the tank's state of the coming step, tank (3,) vec2 (x components; y = 0); the schedule holds
+# TANK_SLOTS entries a step in the same order
+TANK_DISPLACEMENT = wp.constant(0)  # [m]
+TANK_VELOCITY = wp.constant(1)  # [m/s]
+TANK_ACCELERATION = wp.constant(2)  # [m/s^2]
+TANK_SLOTS = wp.constant(3)
 
 
 @wp.kernel
 def extrapolate_wall_pressure(
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
+    pa: Particles,
+    nl: NeighborList,
+    step: StepInputs,
     params: SPHParams,
     # outputs
     p: wp.array(dtype=float),
 ):
-    """p_wall = sum_j W_wj (p_j + rho (g - a).(x_w - x_j)) / sum_j W_wj over fluid j [Pa].
+    """p_wall = sum_j W_wj (p_j + rho (g - a).(x_w - x_j)) / sum_j W_wj over fluid j [Pa], into p
+    (pa.p's array: the fluid's read, the walls' written); g - a: step.wall_force[0].
 
     Launch over the wall particles (n_fluid <= i < n_rows). A wall above the free surface counts
     as air: p = 0. Below it, the hydrostatic extension carries on linearly across the surface level,
     so the surface particles beside the wall see the same linear field as those in mid-tank.
     """
     i = params.n_fluid + wp.tid()
-    if row_type[i] != ROW_UNKNOWN:
+    x = pa.x
+    if pa.row_type[i] != ROW_UNKNOWN:
         p[i] = 0.0
         return
     x_i = x[i]
-    f = wall_force[0]
+    f = step.wall_force[0]
     num = float(0.0)
     den = float(0.0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        if kind[j] == FLUID:
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
+        if pa.kind[j] == FLUID:
             x_ij = x_i - x[j]
             r_ij = wp.length(x_ij)
             if r_ij < params.h:
@@ -75,14 +81,10 @@ def update_dummy_pressure(
 
 @wp.kernel
 def wall_intermediate_velocity(
-    x: wp.array(dtype=wp.vec2),
-    v: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
+    pa: Particles,
     wall_normal: wp.array(dtype=wp.vec2),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
-    dt: wp.array(dtype=float),
+    nl: NeighborList,
+    step: StepInputs,
     params: SPHParams,
     # outputs
     v_star: wp.array(dtype=wp.vec2),
@@ -93,16 +95,21 @@ def wall_intermediate_velocity(
     by the divergence of V* (with V*_wall = V_wall alone the wall adds a spurious source: measured,
     an 11 % steeper hydrostatic gradient at 15 rows). Tangential part: the fluid's, interpolated, so
     that fluid sliding along the wall or falling away from it sees no divergence, hence no suction.
+    wall_normal: (n_wall,); reads v_star of the fluid (the predictor's), writes the walls'.
     """
     k = wp.tid()
+    x = pa.x
+    v = pa.v
+    dt = step.dt
+    wall_force = step.wall_force
     i = params.n_fluid + k
     n = wall_normal[k]
     v_n = wp.dot(v[i] + dt[0] * wall_force[0], n)
     num = wp.vec2(0.0, 0.0)
     den = float(0.0)
-    for q in range(nbr_count[i]):
-        j = neighbor(nbr, i, q, params)
-        if kind[j] == FLUID:
+    for q in range(nl.count[i]):
+        j = neighbor(nl, i, q)
+        if pa.kind[j] == FLUID:
             r = wp.length(x[i] - x[j])
             if r < params.h:
                 w = kernel_w(r, params.h, params.w0)
@@ -154,23 +161,26 @@ def apply_tank_motion(
     params: SPHParams,
     # outputs
     v: wp.array(dtype=wp.vec2),
-    tank_offset: wp.array(dtype=wp.vec2),
-    wall_velocity: wp.array(dtype=wp.vec2),
-    body_force: wp.array(dtype=wp.vec2),
-    wall_force: wp.array(dtype=wp.vec2),
+    step: StepInputs,
 ):
-    """Tank kinematics of the coming step: tank[0] displacement [m], tank[1] velocity [m/s], tank[2]
-    acceleration [m/s^2] (all at t + dt). Launch over the boundary particles (i >= n_fluid).
+    """Tank kinematics of the coming step: tank (3,) at t + dt, slots TANK_DISPLACEMENT [m],
+    TANK_VELOCITY [m/s], TANK_ACCELERATION [m/s^2]; gravity [m/s^2]. Launch over the boundary
+    particles (i >= n_fluid): their velocity v, and step's tank_offset, wall_velocity, body_force
+    and wall_force.
 
     Inertial frame: walls and dummies move with the tank; the fluid feels gravity; the Neumann
     condition uses g - a. Tank frame: walls stay; the fluid feels g - a (the inertial force -x'').
     """
     k = wp.tid()
-    a = tank[2]
+    tank_offset = step.tank_offset
+    wall_velocity = step.wall_velocity
+    body_force = step.body_force
+    wall_force = step.wall_force
+    a = tank[TANK_ACCELERATION]
     if tank_frame != 0:
         v[params.n_fluid + k] = wp.vec2(0.0, 0.0)
     else:
-        v[params.n_fluid + k] = tank[1]
+        v[params.n_fluid + k] = tank[TANK_VELOCITY]
     if k == 0:
         wall_force[0] = gravity - a
         if tank_frame != 0:
@@ -178,8 +188,8 @@ def apply_tank_motion(
             wall_velocity[0] = wp.vec2(0.0, 0.0)
             body_force[0] = gravity - a
         else:
-            tank_offset[0] = tank[0]
-            wall_velocity[0] = tank[1]
+            tank_offset[0] = tank[TANK_DISPLACEMENT]
+            wall_velocity[0] = tank[TANK_VELOCITY]
             body_force[0] = gravity
 
 

@@ -1,4 +1,5 @@
-"""Shared pieces of every SPH kernel: the parameter struct, particle kinds and the Wendland C2 kernel.
+"""Shared pieces of every SPH kernel: the parameter struct, the bundles most kernels take
+(``NeighborList``, ``Particles``, ``StepInputs``), particle kinds and the Wendland C2 kernel.
 
 Conventions (PySPH's vocabulary): ``i`` is the particle, ``j`` its neighbour, ``x_ij = x_i - x_j``,
 ``r_ij = |x_ij|``, ``e_ij = x_ij / r_ij``, ``grad_w_ij = grad_i W(x_ij)``, ``vol_j`` the particle volume.
@@ -47,9 +48,56 @@ class SPHParams:
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle
-    row_stride: int  # neighbour slot (i, k) lives at i * row_stride + k * slot_stride (see neighbor_slot)
-    slot_stride: int  # ... in the lists (n * max_neighbors,)
+
+
+@wp.struct
+class NeighborList:
+    """The neighbour lists of one step (``neighbors.find_neighbors`` writes them, every later stage
+    reads them) and their memory layout (``Model.neighbor_list`` sets the strides; see neighbor_slot).
+    Built once by the solver around its arrays."""
+
+    index: wp.array(dtype=wp.int32)  # the neighbour in slot (i, k), shape (n * max_neighbors,)
+    count: wp.array(dtype=wp.int32)  # neighbours listed per particle, shape (n,)
+    row_stride: int  # slot (i, k) lives at i * row_stride + k * slot_stride in index
+    slot_stride: int
     weight_slot_stride: int  # ... and at i * row_stride + k * weight_slot_stride in the PPE weights
+
+
+@wp.struct
+class Particles:
+    """The arrays most kernels read: one State's and the solver's classification of it (built by
+    ``ISPHSolver.particles(state)``, once per state: the same array objects every step). A kernel
+    that writes one of these arrays takes it again, by name, among its outputs."""
+
+    x: wp.array(dtype=wp.vec2)  # positions [m], shape (n,)
+    v: wp.array(dtype=wp.vec2)  # velocities [m/s], shape (n,)
+    p: wp.array(dtype=float)  # pressure [Pa], shape (n,)
+    kind: wp.array(dtype=wp.int32)  # FLUID, WALL or DUMMY, shape (n,)
+    row_type: wp.array(dtype=wp.int32)  # ROW_UNKNOWN, ROW_ZERO or ROW_KNOWN, shape (n_rows,)
+    dummy_wall: wp.array(dtype=wp.int32)  # wall particle of each dummy, shape (n_dummy,)
+    corr: wp.array(dtype=wp.mat22)  # B_i, the kernel-gradient correction [-], shape (n,)
+
+
+@wp.struct
+class StepInputs:
+    """The step's device scalars, one-element arrays the solver owns: ``begin_chunk`` writes dt, the
+    tank stage (``boundary.apply_tank_motion``) the rest."""
+
+    dt: wp.array(dtype=float)  # the time step [s], (1,)
+    body_force: wp.array(dtype=wp.vec2)  # gravity plus any frame force on the fluid [m/s^2], (1,)
+    wall_force: wp.array(dtype=wp.vec2)  # g - the walls' acceleration [m/s^2] (Eq. 18), (1,)
+    tank_offset: wp.array(dtype=wp.vec2)  # the tank's displacement [m], (1,)
+    wall_velocity: wp.array(dtype=wp.vec2)  # the walls' velocity in the solve frame [m/s], (1,)
+
+
+def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None) -> Particles:
+    """A Particles around these arrays (tools and tests; the solver's come from ``ISPHSolver.particles``)."""
+    pa = Particles()
+    given = (x, v, p, kind, row_type, dummy_wall, corr)
+    for name, a in zip(("x", "v", "p", "kind", "row_type", "dummy_wall", "corr"), given):
+        if a is not None:  # left out: a null array (the kernel must not read it)
+            setattr(pa, name, a)
+    return pa
 
 
 @wp.func
@@ -81,24 +129,23 @@ def kernel_grad_w(x_ij: wp.vec2, r: float, h: float, w0: float):
 
 
 @wp.func
-def neighbor_slot(i: int, k: int, params: SPHParams):
+def neighbor_slot(nl: NeighborList, i: int, k: int):
     """Where the k-th neighbour of particle i is listed: particle-major on the CPU (a particle's list
     is contiguous: one core walks it), slot-major on CUDA (neighbouring threads read neighbouring
     words: coalesced). ``model.neighbor_layout`` sets the strides."""
-    return i * params.row_stride + k * params.slot_stride
+    return i * nl.row_stride + k * nl.slot_stride
 
 
 @wp.func
-def weight_slot(i: int, k: int, params: SPHParams):
+def weight_slot(nl: NeighborList, i: int, k: int):
     """Where the PPE weight of slot (i, k) of fluid row i lives (as neighbor_slot, over fluid rows)."""
-    return i * params.row_stride + k * params.weight_slot_stride
+    return i * nl.row_stride + k * nl.weight_slot_stride
 
 
 @wp.func
-def neighbor(nbr: wp.array(dtype=wp.int32), i: int, k: int, params: SPHParams):
+def neighbor(nl: NeighborList, i: int, k: int):
     """Index of the k-th listed neighbour of particle i."""
-    return nbr[neighbor_slot(i, k, params)]
-
+    return nl.index[neighbor_slot(nl, i, k)]
 
 
 @wp.func
@@ -110,19 +157,13 @@ def row_of(j: int, dummy_wall: wp.array(dtype=wp.int32), params: SPHParams):
 
 
 @wp.func
-def is_air(
-    j: int,
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    params: SPHParams,
-):
+def is_air(j: int, pa: Particles, params: SPHParams):
     """A wall particle above the free surface, or one of its dummies: the fluid leaves it out.
 
     The air above the surface has no particles; the wall beside it does. Kept in, such particles
     (at p = 0 where the fluid's linear profile would continue below zero) put a kink in the
     pressure at a contact line and push the fluid off the wall.
     """
-    if kind[j] == FLUID:
+    if pa.kind[j] == FLUID:
         return False
-    return row_type[row_of(j, dummy_wall, params)] == ROW_KNOWN
+    return pa.row_type[row_of(j, pa.dummy_wall, params)] == ROW_KNOWN

@@ -3,76 +3,57 @@ impermeability: fluid-fluid collisions (optional) and the wall backstop."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs, neighbor
 from .neighbors import ThinPlate
+from .operators import pressure_gradient
 
 wp.set_module_options({"enable_backward": False})
 
+# the backstop's counters, contacts (3,) int32
+CONTACTS_PUT_BACK = wp.constant(0)  # particles put back off a wall
+CONTACTS_INNER = wp.constant(1)  # ... of them inner fluid (row_type ROW_UNKNOWN)
+CONTACTS_THROUGH = wp.constant(2)  # particles whose step ended in a solid (through a wall)
+N_CONTACTS = 3
 
-@wp.func
-def pressure_gradient(
-    i: int,
-    x: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    corr: wp.array(dtype=wp.mat22),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
-):
-    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out)."""
-    x_i = x[i]
-    p_i = p[i]
-    b_i = corr[i]
-    g = wp.vec2(0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        if is_air(j, kind, row_type, dummy_wall, params):
-            continue
-        x_ij = x_i - x[j]
-        r_ij = wp.length(x_ij)
-        if r_ij < params.h:
-            g += (params.vol * (p[j] - p_i)) * (b_i * kernel_grad_w(x_ij, r_ij, params.h, params.w0))
-    return g / params.rho
+
+@wp.struct
+class Tank:
+    """The solids the backstop keeps the fluid off (the solver builds it once): the tank's faces
+    x = 0, x = length, y = 0, y = lid [m] (lid 1e30 for an open tank), the baffles' solid faces
+    (x0, y0, x1, y1) [m] (not the thin plates), shape (n_baffles,), and the thin plates, all in the
+    tank frame."""
+
+    length: float
+    lid: float
+    baffles: wp.array(dtype=wp.vec4)
+    plates: wp.array(dtype=ThinPlate)
 
 
 @wp.kernel
 def correct_and_drift(
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
+    pa: Particles,
+    nl: NeighborList,
     v_star: wp.array(dtype=wp.vec2),
-    corr: wp.array(dtype=wp.mat22),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    dt: wp.array(dtype=float),
+    step: StepInputs,
     params: SPHParams,
     # outputs
-    x: wp.array(dtype=wp.vec2),
     v: wp.array(dtype=wp.vec2),
     x_new: wp.array(dtype=wp.vec2),
 ):
-    """V^{n+1} = V* - dt <grad p/rho>; r^{n+1} = r^n + dt V^{n+1}, fluid only.
-
-    Writes the new position to x_new (neighbours still read x); the caller copies it back.
-    """
+    """V^{n+1} = V* - dt <grad p/rho> [m/s] into v (pa.v's array); r^{n+1} = r^n + dt V^{n+1} [m],
+    fluid only, into x_new (neighbours still read pa.x); the caller copies it back."""
     i = wp.tid()
-    v_new = v_star[i] - dt[0] * pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params)
+    dt = step.dt[0]
+    v_new = v_star[i] - dt * pressure_gradient(i, pa, nl, params)
     v[i] = v_new
-    x_new[i] = x[i] + dt[0] * v_new
+    x_new[i] = pa.x[i] + dt * v_new
 
 
 @wp.kernel
 def collide_and_drift(
-    x: wp.array(dtype=wp.vec2),
-    v: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    dt: wp.array(dtype=float),
+    pa: Particles,
+    nl: NeighborList,
+    step: StepInputs,
     params: SPHParams,
     # outputs
     v_out: wp.array(dtype=wp.vec2),
@@ -86,18 +67,20 @@ def collide_and_drift(
     particles carry p = 0, so nothing else stops two of them from meeting. Equal masses: momentum
     is kept. The drift of ``correct_and_drift`` is then done again here (one cheap line, kept so
     that the stage costs nothing when collisions are off).
-    v: V^{n+1} [m/s] of the correction; v_out: after the collisions; x_new = x + dt v_out [m].
+    pa.v: V^{n+1} [m/s] of the correction; v_out: after the collisions; x_new = x + dt v_out [m].
     """
     i = wp.tid()
-    d = dt[0]
+    x = pa.x
+    v = pa.v
+    d = step.dt[0]
     x_i = x[i]
     v_i = v[i]
     y_i = x_i + d * v_i
     dv = wp.vec2(0.0, 0.0)
     k_coll = 0.5 * (1.0 + params.collision_restitution)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        if j == i or kind[j] != FLUID:
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
+        if j == i or pa.kind[j] != FLUID:
             continue
         y_ij = y_i - (x[j] + d * v[j])
         r_ij = wp.length(y_ij)
@@ -113,24 +96,20 @@ def collide_and_drift(
 
 @wp.func
 def count_contacts(contacts: wp.array(dtype=wp.int32), hit: int, escaped: int, inner: bool):
-    """The backstop's counts: contacts[0] put back, contacts[1] of them inner fluid, contacts[2]
-    through a wall."""
+    """The backstop's counts (slots CONTACTS_*): put back, of them inner fluid, through a wall."""
     if escaped != 0:
-        wp.atomic_add(contacts, 2, 1)
+        wp.atomic_add(contacts, CONTACTS_THROUGH, 1)
     if hit != 0:
-        wp.atomic_add(contacts, 0, 1)
+        wp.atomic_add(contacts, CONTACTS_PUT_BACK, 1)
         if inner:
-            wp.atomic_add(contacts, 1, 1)
+            wp.atomic_add(contacts, CONTACTS_INNER, 1)
 
 
 @wp.kernel
 def keep_inside_tank(
     row_type: wp.array(dtype=wp.int32),
-    tank_offset: wp.array(dtype=wp.vec2),
-    wall_velocity: wp.array(dtype=wp.vec2),
-    tank_length: float,
-    tank_lid: float,
-    baffles: wp.array(dtype=wp.vec4),
+    step: StepInputs,
+    tank: Tank,
     params: SPHParams,
     # outputs
     x_new: wp.array(dtype=wp.vec2),
@@ -138,11 +117,12 @@ def keep_inside_tank(
     contacts: wp.array(dtype=wp.int32),
 ):
     """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than the lattice puts it
-    (dx/2) loses its velocity into the wall (relative to the wall, wall_velocity[0]); one nearer than
-    dx/4 is put back at dx/4. contacts[0] counts the particles put back, contacts[1] those of them that
-    are inner fluid (row_type ROW_UNKNOWN): a free-surface particle carries no divergence constraint
-    and lands on a wall in a splash, an inner one means the projection let the fluid into the wall.
-    contacts[2] counts the particles whose new position, before the put-back, lies in a solid (past
+    (dx/2) loses its velocity into the wall (relative to the wall, step.wall_velocity[0]); one nearer
+    than dx/4 is put back at dx/4. contacts[CONTACTS_PUT_BACK] counts the particles put back,
+    contacts[CONTACTS_INNER] those of them that are inner fluid (row_type ROW_UNKNOWN): a
+    free-surface particle carries no divergence constraint and lands on a wall in a splash, an inner
+    one means the projection let the fluid into the wall. contacts[CONTACTS_THROUGH] counts the
+    particles whose new position, before the put-back, lies in a solid (past
     a tank face or inside a baffle's faces): the fluid went through a wall and only the backstop
     holds it (the guard ``max_outside_fraction`` reads this count, not the positions after it).
 
@@ -151,8 +131,11 @@ def keep_inside_tank(
     to stop it but hydrostatic support. The count goes into summary.json.
     """
     i = wp.tid()
-    q = x_new[i] - tank_offset[0]
-    w = wall_velocity[0]
+    tank_length = tank.length
+    tank_lid = tank.lid
+    baffles = tank.baffles
+    q = x_new[i] - step.tank_offset[0]
+    w = step.wall_velocity[0]
     u = v[i] - w  # relative to the walls
     near = 0.5 * params.dx
     gap = 0.25 * params.dx
@@ -210,7 +193,7 @@ def keep_inside_tank(
                 if q[1] < r[3] + gap:
                     q = wp.vec2(q[0], r[3] + gap)
                     hit = 1
-    x_new[i] = q + tank_offset[0]
+    x_new[i] = q + step.tank_offset[0]
     v[i] = u + w
     count_contacts(contacts, hit, escaped, row_type[i] == ROW_UNKNOWN)
 
@@ -219,9 +202,8 @@ def keep_inside_tank(
 def keep_off_thin_plates(
     x_old: wp.array(dtype=wp.vec2),
     row_type: wp.array(dtype=wp.int32),
-    tank_offset: wp.array(dtype=wp.vec2),
-    wall_velocity: wp.array(dtype=wp.vec2),
-    plates: wp.array(dtype=ThinPlate),
+    step: StepInputs,
+    tank: Tank,
     params: SPHParams,
     # outputs
     x_new: wp.array(dtype=wp.vec2),
@@ -232,13 +214,15 @@ def keep_off_thin_plates(
     stay off is the one on the side it was on at the start of the step (x_old [m]), not the nearest.
     Beside the plate (within its length), a particle nearer that face than dx/2 loses its
     velocity into it, one nearer than dx/4 (or past it) is put back at dx/4 and counted; one whose
-    step took it past the mid-line counts as through a wall (contacts[2]). Over a plate of some
-    thickness, a particle that was past its end stays off the end face the same way."""
+    step took it past the mid-line counts as through a wall (contacts[CONTACTS_THROUGH]). Over a plate
+    of some thickness, a particle that was past its end stays off the end face the same way (the
+    plates: tank.plates)."""
     i = wp.tid()
-    o = tank_offset[0]
+    plates = tank.plates
+    o = step.tank_offset[0]
     q = x_new[i] - o
     q0 = x_old[i] - o
-    w = wall_velocity[0]
+    w = step.wall_velocity[0]
     u = v[i] - w
     near = 0.5 * params.dx
     gap = 0.25 * params.dx

@@ -3,7 +3,7 @@ tank, collapsed pairs."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, is_air, kernel_w, neighbor
 from .neighbors import ThinPlate, in_sight
 
 wp.set_module_options({"enable_backward": False})
@@ -15,6 +15,10 @@ STAT_OUTSIDE = wp.constant(2)  # fluid particles outside the tank (beyond one sp
 STAT_MAX_P = wp.constant(3)  # largest |p| [Pa]
 STAT_PAIRED = wp.constant(4)  # fluid particles with a fluid neighbour nearer than a quarter spacing
 N_STATS = 5
+
+# sum_inner_kernel_sums' sums (2,)
+SUM_KERNEL_SUMS = wp.constant(0)  # sum of s_i over the inner fluid rows [-]
+SUM_ROWS = wp.constant(1)  # their count
 
 
 @wp.kernel
@@ -44,10 +48,8 @@ def reduce_fluid_stats(
 
 @wp.kernel
 def count_collapsed_pairs(
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    pa: Particles,
+    nl: NeighborList,
     params: SPHParams,
     # outputs
     stats: wp.array(dtype=float),
@@ -56,10 +58,10 @@ def count_collapsed_pairs(
     nearer than dx/4: particles that collapse onto each other (pairing, clumping), which no other
     guard sees while the flow itself stays slow."""
     i = wp.tid()
-    x_i = x[i]
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        if kind[j] == FLUID and wp.length(x_i - x[j]) < 0.25 * params.dx:
+    x_i = pa.x[i]
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
+        if pa.kind[j] == FLUID and wp.length(x_i - pa.x[j]) < 0.25 * params.dx:
             wp.atomic_add(stats, STAT_PAIRED, 1.0)
             return
 
@@ -68,10 +70,7 @@ def count_collapsed_pairs(
 @wp.kernel
 def sum_inner_kernel_sums(
     grid: wp.uint64,
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
+    pa: Particles,
     side_tag: wp.array(dtype=wp.int32),
     plates: wp.array(dtype=ThinPlate),
     offset: wp.vec2,
@@ -79,23 +78,25 @@ def sum_inner_kernel_sums(
     # outputs
     sums: wp.array(dtype=float),
 ):
-    """sums[0] += s_i = sum_j V_j W_ij (j not air and in sight past thin plates, i itself included),
-    sums[1] += 1, over the inner fluid rows (row_type ROW_UNKNOWN: a full support of fluid and
-    submerged walls). Launch over the fluid; sums (2,) zeroed before; grid: a hash grid of the
-    current positions (cell width h); offset: the tank's displacement [m]. s_i is the particles'
-    number density times V: its mean falls as the fluid spreads over more area."""
+    """sums[SUM_KERNEL_SUMS] += s_i = sum_j V_j W_ij (j not air and in sight past thin plates, i
+    itself included), sums[SUM_ROWS] += 1, over the inner fluid rows (row_type ROW_UNKNOWN: a full
+    support of fluid and submerged walls). Launch over the fluid; sums (2,) zeroed before; grid: a
+    hash grid of the current positions (cell width h); side_tag (n,); offset: the tank's
+    displacement [m]. s_i is the particles' number density times V: its mean falls as the fluid
+    spreads over more area."""
     i = wp.tid()
-    if row_type[i] != ROW_UNKNOWN:
+    x = pa.x
+    if pa.row_type[i] != ROW_UNKNOWN:
         return
     x_i = x[i]
     s = float(0.0)
     for j in wp.hash_grid_query(grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
-        if is_air(j, kind, row_type, dummy_wall, params):
+        if is_air(j, pa, params):
             continue
         if not in_sight(x_i - offset, 0, x[j] - offset, side_tag[j], plates):
             continue
         r_ij = wp.length(x_i - x[j])
         if r_ij < params.h:
             s += params.vol * kernel_w(r_ij, params.h, params.w0)
-    wp.atomic_add(sums, 0, s)
-    wp.atomic_add(sums, 1, 1.0)
+    wp.atomic_add(sums, SUM_KERNEL_SUMS, s)
+    wp.atomic_add(sums, SUM_ROWS, 1.0)

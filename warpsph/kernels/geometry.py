@@ -15,7 +15,10 @@ from .common import (
     ROW_KNOWN,
     ROW_UNKNOWN,
     ROW_ZERO,
+    NeighborList,
+    Particles,
     SPHParams,
+    StepInputs,
     is_air,
     kernel_grad_w,
     neighbor,
@@ -25,26 +28,16 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def moment_matrix(
-    i: int,
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    skip_air: int,
-    params: SPHParams,
-):
+def moment_matrix(i: int, pa: Particles, nl: NeighborList, skip_air: int, params: SPHParams):
     """M_i = sum_j V_j x_ij (x) grad_w_ij [-], leaving out air when skip_air != 0."""
-    x_i = x[i]
+    x_i = pa.x[i]
     m = wp.mat22(0.0, 0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
         if skip_air != 0:
-            if is_air(j, kind, row_type, dummy_wall, params):
+            if is_air(j, pa, params):
                 continue
-        x_ij = x_i - x[j]
+        x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
             m += params.vol * wp.outer(x_ij, kernel_grad_w(x_ij, r_ij, params.h, params.w0))
@@ -54,8 +47,7 @@ def moment_matrix(
 @wp.kernel
 def detect_free_surface(
     x: wp.array(dtype=wp.vec2),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    nl: NeighborList,
     params: SPHParams,
     # outputs
     div_r: wp.array(dtype=float),
@@ -73,8 +65,8 @@ def detect_free_surface(
     x_i = x[i]
     div = float(0.0)
     grad_c = wp.vec2(0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
@@ -95,9 +87,8 @@ def classify_walls(
     kind: wp.array(dtype=wp.int32),
     wall_normal: wp.array(dtype=wp.vec2),
     wall_wet: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
+    nl: NeighborList,
+    step: StepInputs,
     params: SPHParams,
     # outputs
     row_type: wp.array(dtype=wp.int32),
@@ -105,18 +96,19 @@ def classify_walls(
     """Wall particles (launch over n_wall): ROW_UNKNOWN when submerged, else ROW_KNOWN (air).
     Submerged: a fluid neighbour not below it by more than dx/2; for a ceiling (normal downwards)
     or a wall with wall_wet[k] != 0 (past a thin plate's free end, builder.ThinPlate: the plate's
-    shadow, where fluid stands whatever the height), any fluid neighbour."""
+    shadow, where fluid stands whatever the height), any fluid neighbour. Up: against
+    step.wall_force[0] = g - a_wall; wall_normal, wall_wet: shape (n_wall,)."""
     i = params.n_fluid + wp.tid()
     x_i = x[i]
-    f = wall_force[0]
+    f = step.wall_force[0]
     g = wp.length(f)
     up = wp.vec2(0.0, 0.0)
     if g > 0.0:
         up = -f / g
     submerged = int(0)
     ceiling = wp.dot(wall_normal[wp.tid()], up) < -0.5 or wall_wet[wp.tid()] != 0  # a lid, a baffle's underside
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
         if kind[j] == FLUID:
             if ceiling or wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
                 if wp.length(x[j] - x_i) < params.h:
@@ -129,12 +121,8 @@ def classify_walls(
 
 @wp.kernel
 def compute_correction(
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    pa: Particles,
+    nl: NeighborList,
     params: SPHParams,
     # outputs
     corr: wp.array(dtype=wp.mat22),
@@ -143,7 +131,7 @@ def compute_correction(
     i = wp.tid()
     b = wp.identity(n=2, dtype=float)
     if params.kernel_correction != 0:
-        m = moment_matrix(i, x, kind, row_type, dummy_wall, nbr, nbr_count, 1, params)
+        m = moment_matrix(i, pa, nl, 1, params)
         # a near-singular M (a few scattered neighbours) keeps the plain gradient
         if wp.abs(wp.determinant(m)) > 0.05:
             b = -wp.inverse(m)

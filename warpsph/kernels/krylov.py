@@ -6,7 +6,8 @@ array (slots below), so that a whole solve runs without the host and can be capt
 
 import warp as wp
 
-from .common import SPHParams, neighbor, weight_slot
+from .common import NeighborList, neighbor, weight_slot
+from .ppe import PPEArrays
 
 wp.set_module_options({"enable_backward": False})
 
@@ -22,31 +23,33 @@ SOLVE_ITERATIONS = wp.constant(7)  # the iteration count, beside the residual: o
 N_SOLVER_SCALARS = 8
 
 
+@wp.struct
+class SolveControl:
+    """A solve's state on the device (solver.pressure.PressureSolver allocates it once): scalars
+    (N_SOLVER_SCALARS,) in the slots above; iters (1,) the iterations so far; go (1,) 1 while
+    iterating (the condition of wp.capture_while: a captured graph loops on the device). Kernels
+    after the first of a solve do nothing once go[0] is 0."""
+
+    scalars: wp.array(dtype=float)
+    iters: wp.array(dtype=wp.int32)
+    go: wp.array(dtype=wp.int32)
+
+
 @wp.func
-def row_coupling(
-    i: int,
-    x: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
-):
+def row_coupling(i: int, x: wp.array(dtype=float), weight: wp.array(dtype=float), nl: NeighborList):
     """sum_j a_ij x_j over the unknown neighbours of row i."""
     s = float(0.0)
-    for k in range(nbr_count[i]):
-        w = weight[weight_slot(i, k, params)]
+    for k in range(nl.count[i]):
+        w = weight[weight_slot(nl, i, k)]
         if w > 0.0:  # an unknown neighbour (known ones are stored negative)
-            s += w * x[neighbor(nbr, i, k, params)]
+            s += w * x[neighbor(nl, i, k)]
     return s
 
 
 @wp.kernel
 def ppe_matvec(
-    diag: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
+    system: PPEArrays,
+    nl: NeighborList,
     x: wp.array(dtype=float),
     y: wp.array(dtype=float),
     alpha: float,
@@ -54,9 +57,9 @@ def ppe_matvec(
     # outputs
     z: wp.array(dtype=float),
 ):
-    """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_fluid."""
+    """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_fluid; x, y, z: (n_fluid,)."""
     i = wp.tid()
-    s = diag[i] * x[i] - row_coupling(i, x, weight, nbr, nbr_count, params)
+    s = system.diag[i] * x[i] - row_coupling(i, x, system.weight, nl)
     r = alpha * s
     if beta != 0.0:
         r += beta * y[i]
@@ -65,33 +68,29 @@ def ppe_matvec(
 
 @wp.kernel
 def jacobi_sweep(
-    n: int,
-    diag: wp.array(dtype=float),
-    rhs: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
+    system: PPEArrays,
+    nl: NeighborList,
     p_in: wp.array(dtype=float),
     omega: float,
     slot: int,
-    go: wp.array(dtype=wp.int32),
     # outputs
     p_out: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
-    """One damped Jacobi sweep p <- p + w (b - A p) / d; scalars[slot] += (b - A p_in)_i^2 (rows
-    i < n; whole blocks, one atomic a block)."""
-    if go[0] == 0:
+    """One damped Jacobi sweep p <- p + w (b - A p) / d [Pa]; solve.scalars[slot] += (b - A p_in)_i^2
+    (rows i < system.rows; whole blocks, one atomic a block)."""
+    if solve.go[0] == 0:
         return
     i = wp.tid()
     rr = float(0.0)
-    if i < n:
-        s = rhs[i] + row_coupling(i, p_in, weight, nbr, nbr_count, params)
+    diag = system.diag
+    if i < system.rows:
+        s = system.rhs[i] + row_coupling(i, p_in, system.weight, nl)
         p_i = p_in[i]
         r = s - diag[i] * p_i
         rr = r * r
         p_out[i] = p_i + omega * r / diag[i]
+    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=slot)
 
 
@@ -99,12 +98,13 @@ def jacobi_sweep(
 def jacobi_finish_pair(
     max_iterations: int,
     # outputs
-    scalars: wp.array(dtype=float),
-    iters: wp.array(dtype=wp.int32),
-    go: wp.array(dtype=wp.int32),
+    solve: SolveControl,
 ):
     """One thread, after two sweeps: count them, stop on |r|^2 <= tol^2 |b|^2 (residual of the second
     sweep's input) or max_iterations."""
+    scalars = solve.scalars
+    iters = solve.iters
+    go = solve.go
     if go[0] == 0:
         return
     iters[0] = iters[0] + 2
@@ -130,26 +130,26 @@ def reduce_dim(n: int) -> int:
     return -(-n // REDUCE_BLOCK) * REDUCE_BLOCK
 
 
-# -- preconditioned conjugate gradients, with the scalars on the device -----------------------------
-# scalars: see the slots at the top; iters[0]: iterations;
-# go[0]: 1 while iterating (the condition of wp.capture_while: a captured graph loops on the device)
+# -- preconditioned conjugate gradients, with the scalars on the device (SolveControl) -------------
 
 
 @wp.kernel
 def cg_start(
-    n: int,
-    diag: wp.array(dtype=float),
-    rhs: wp.array(dtype=float),
+    system: PPEArrays,
     ax: wp.array(dtype=float),
     # outputs
     r: wp.array(dtype=float),
     z: wp.array(dtype=float),
     d: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
-    """r = b - A x, z = M^-1 r, d = z for rows i < n; accumulates r.z, r.r and b.b (scalars zeroed
-    first). Launched over whole blocks (``reduce_dim``): every thread reaches the block sums."""
+    """r = b - A x, z = M^-1 r, d = z for rows i < system.rows; accumulates r.z, r.r and b.b (scalars
+    zeroed first). Launched over whole blocks (``reduce_dim``): every thread reaches the block sums."""
     i = wp.tid()
+    n = system.rows
+    diag = system.diag
+    rhs = system.rhs
+    scalars = solve.scalars
     rz = float(0.0)
     rr = float(0.0)
     bb = float(0.0)
@@ -169,47 +169,44 @@ def cg_start(
 
 @wp.kernel
 def cg_matvec_dot(
-    n: int,
-    diag: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
+    system: PPEArrays,
+    nl: NeighborList,
     d: wp.array(dtype=float),
-    go: wp.array(dtype=wp.int32),
     # outputs
     ad: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
-    """ad = A d and scalars[CG_PAP] += d.Ad (rows i < n; whole blocks, one atomic a block)."""
-    if go[0] == 0:
+    """ad = A d and scalars[CG_PAP] += d.Ad (rows i < system.rows; whole blocks, one atomic a block)."""
+    if solve.go[0] == 0:
         return
     i = wp.tid()
     dad = float(0.0)
-    if i < n:
-        a = diag[i] * d[i] - row_coupling(i, d, weight, nbr, nbr_count, params)
+    if i < system.rows:
+        a = system.diag[i] * d[i] - row_coupling(i, d, system.weight, nl)
         ad[i] = a
         dad = d[i] * a
+    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(dad)), offset=CG_PAP)
 
 
 @wp.kernel
 def cg_update_xr(
-    n: int,
-    diag: wp.array(dtype=float),
+    system: PPEArrays,
     d: wp.array(dtype=float),
     ad: wp.array(dtype=float),
-    go: wp.array(dtype=wp.int32),
     # outputs
     x: wp.array(dtype=float),
     r: wp.array(dtype=float),
     z: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
     """alpha = r.z / d.Ad; x += alpha d; r -= alpha Ad; z = M^-1 r; accumulates the new r.z and r.r."""
-    if go[0] == 0:
+    if solve.go[0] == 0:
         return
     i = wp.tid()
+    n = system.rows
+    diag = system.diag
+    scalars = solve.scalars
     rz = float(0.0)
     rr = float(0.0)
     if i < n:
@@ -230,15 +227,17 @@ def cg_update_xr(
 
 @wp.kernel
 def cg_start_residual(
-    n: int,
-    rhs: wp.array(dtype=float),
+    system: PPEArrays,
     ax: wp.array(dtype=float),
     # outputs
     r: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
     """r = b - A x; accumulates r.r and b.b (a preconditioner other than the diagonal then gives z)."""
     i = wp.tid()
+    n = system.rows
+    rhs = system.rhs
+    scalars = solve.scalars
     rr = float(0.0)
     bb = float(0.0)
     if i < n:
@@ -252,20 +251,21 @@ def cg_start_residual(
 
 @wp.kernel
 def cg_update_xr_residual(
-    n: int,
+    system: PPEArrays,
     d: wp.array(dtype=float),
     ad: wp.array(dtype=float),
-    go: wp.array(dtype=wp.int32),
     # outputs
     x: wp.array(dtype=float),
     r: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
     """cg_update_xr without z: x += alpha d; r -= alpha Ad; accumulates r.r (the preconditioner then
     gives z and the new r.z)."""
-    if go[0] == 0:
+    if solve.go[0] == 0:
         return
     i = wp.tid()
+    n = system.rows
+    scalars = solve.scalars
     rr = float(0.0)
     if i < n:
         pap = scalars[CG_PAP]
@@ -282,15 +282,15 @@ def cg_update_xr_residual(
 @wp.kernel
 def cg_update_d(
     z: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
-    go: wp.array(dtype=wp.int32),
+    solve: SolveControl,
     # outputs
     d: wp.array(dtype=float),
 ):
     """d = z + beta d, beta = r.z_new / r.z."""
-    if go[0] == 0:
+    if solve.go[0] == 0:
         return
     i = wp.tid()
+    scalars = solve.scalars
     beta = float(0.0)
     if scalars[CG_RZ] > 0.0:
         beta = scalars[CG_RZ_NEW] / scalars[CG_RZ]
@@ -301,11 +301,12 @@ def cg_update_d(
 def cg_finish_iteration(
     max_iterations: int,
     # outputs
-    scalars: wp.array(dtype=float),
-    iters: wp.array(dtype=wp.int32),
-    go: wp.array(dtype=wp.int32),
+    solve: SolveControl,
 ):
     """One thread: rotate r.z, test |r|^2 <= tol^2 |b|^2, count, and zero the accumulators."""
+    scalars = solve.scalars
+    iters = solve.iters
+    go = solve.go
     if go[0] == 0:
         return
     iters[0] = iters[0] + 1
@@ -326,11 +327,12 @@ def cg_set_target(
     tol_sq: float,
     max_iterations: int,
     # outputs
-    scalars: wp.array(dtype=float),
-    iters: wp.array(dtype=wp.int32),
-    go: wp.array(dtype=wp.int32),
+    solve: SolveControl,
 ):
     """One thread, after cg_start: the stopping threshold and whether to iterate at all."""
+    scalars = solve.scalars
+    iters = solve.iters
+    go = solve.go
     scalars[CG_TARGET] = tol_sq * scalars[CG_BB]
     iters[0] = 0
     more = int(1)

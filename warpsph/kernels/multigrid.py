@@ -20,12 +20,27 @@ Cells: ``c = cx + cy * nx``; stencil slot of offset (ox, oy): ``(ox + 2) * 5 + o
 
 import warp as wp
 
-from .common import ROW_UNKNOWN, SPHParams, neighbor, weight_slot
+from .common import ROW_UNKNOWN, NeighborList, neighbor, weight_slot
+from .krylov import SolveControl
+from .ppe import PPEArrays
 
 wp.set_module_options({"enable_backward": False})
 
-STENCIL = 25
-CENTRE = wp.constant(12)
+STENCIL = wp.constant(25)  # slots of a cell's row of a level's operator: a[c * STENCIL + slot]
+CENTRE = wp.constant(12)  # the diagonal's slot, offset (0, 0)
+
+
+@wp.struct
+class ParticleLevel:
+    """The V-cycle's link between the particles (level 0) and level 1 (solver.multigrid.Multigrid
+    allocates it once): cell0, each fluid row's level-1 cell (-1: none), (n_fluid,); y1, level 1's
+    correction, (cells,); omega: the damped-Jacobi weight [-]; alpha: the coarse correction's scale
+    [-]."""
+
+    cell0: wp.array(dtype=wp.int32)
+    y1: wp.array(dtype=float)
+    omega: float
+    alpha: float
 
 
 @wp.func
@@ -60,11 +75,8 @@ def assign_cells(
 
 @wp.kernel
 def galerkin_from_particles(
-    diag: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
+    system: PPEArrays,
+    nl: NeighborList,
     cell0: wp.array(dtype=wp.int32),
     nx: int,
     # outputs
@@ -76,18 +88,18 @@ def galerkin_from_particles(
     ci = cell0[i]
     if ci < 0:
         return
-    wp.atomic_add(a1, ci * 25 + CENTRE, diag[i])
+    wp.atomic_add(a1, ci * STENCIL + CENTRE, system.diag[i])
     ix = ci % nx
     iy = ci // nx
-    for k in range(nbr_count[i]):
-        w = weight[weight_slot(i, k, params)]
+    for k in range(nl.count[i]):
+        w = system.weight[weight_slot(nl, i, k)]
         if w > 0.0:
-            cj = cell0[neighbor(nbr, i, k, params)]
+            cj = cell0[neighbor(nl, i, k)]
             if cj >= 0:
                 ox = cj % nx - ix
                 oy = cj // nx - iy
                 if ox >= -2 and ox <= 2 and oy >= -2 and oy <= 2:
-                    wp.atomic_add(a1, ci * 25 + stencil_slot(ox, oy), -w)
+                    wp.atomic_add(a1, ci * STENCIL + stencil_slot(ox, oy), -w)
 
 
 @wp.kernel
@@ -107,17 +119,17 @@ def galerkin_coarsen(
     parent = px + py * nx_coarse
     for ox in range(-2, 3):
         for oy in range(-2, 3):
-            a = a_fine[c * 25 + stencil_slot(ox, oy)]
+            a = a_fine[c * STENCIL + stencil_slot(ox, oy)]
             if a != 0.0:
                 qx = (cx + ox) // 2 - px
                 qy = (cy + oy) // 2 - py
-                wp.atomic_add(a_coarse, parent * 25 + stencil_slot(qx, qy), a)
+                wp.atomic_add(a_coarse, parent * STENCIL + stencil_slot(qx, qy), a)
 
 
 @wp.func
 def first_sweep(b: wp.array(dtype=float), a: wp.array(dtype=float), c: int, omega: float):
     """The first damped Jacobi iterate from zero at cell c: omega b_c / A_cc (0 for an empty cell)."""
-    d = a[c * 25 + CENTRE]
+    d = a[c * STENCIL + CENTRE]
     if d > 0.0:
         return omega * b[c] / d
     return 0.0
@@ -125,29 +137,26 @@ def first_sweep(b: wp.array(dtype=float), a: wp.array(dtype=float), c: int, omeg
 
 @wp.kernel
 def restrict_from_particles(
-    n: int,
     r: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
-    cell0: wp.array(dtype=wp.int32),
-    omega: float,
+    system: PPEArrays,
+    nl: NeighborList,
+    level: ParticleLevel,
     # outputs
     b1: wp.array(dtype=float),
 ):
-    """b1 += P^T (r - A z), z = omega D^-1 r the pre-smoothed correction (b1 zeroed first)."""
+    """b1 += P^T (r - A z), z = omega D^-1 r the pre-smoothed correction (b1 zeroed first); r: the
+    residual on the fluid rows, (n_fluid,)."""
     i = wp.tid()
-    ci = cell0[i]
-    if i >= n or ci < 0:
+    ci = level.cell0[i]
+    if i >= system.rows or ci < 0:
         return
-    d_i = diag[i]
+    diag = system.diag
+    omega = level.omega
     az = omega * r[i]
-    for k in range(nbr_count[i]):
-        w = weight[weight_slot(i, k, params)]
+    for k in range(nl.count[i]):
+        w = system.weight[weight_slot(nl, i, k)]
         if w > 0.0:
-            j = neighbor(nbr, i, k, params)
+            j = neighbor(nl, i, k)
             az -= w * omega * r[j] / diag[j]
     wp.atomic_add(b1, ci, r[i] - az)
 
@@ -164,14 +173,14 @@ def restrict_cells(
 ):
     """b_coarse[parent] += b - A x, x = omega D^-1 b the pre-smoothed solution (b_coarse zeroed first)."""
     c = wp.tid()
-    if a[c * 25 + CENTRE] <= 0.0:
+    if a[c * STENCIL + CENTRE] <= 0.0:
         return
     cx = c % nx
     cy = c // nx
     ax = float(0.0)
     for ox in range(-2, 3):
         for oy in range(-2, 3):
-            a_co = a[c * 25 + stencil_slot(ox, oy)]
+            a_co = a[c * STENCIL + stencil_slot(ox, oy)]
             if a_co != 0.0:
                 ax += a_co * first_sweep(b, a, c + ox + oy * nx, omega)
     wp.atomic_add(b_coarse, cx // 2 + (cy // 2) * nx_coarse, b[c] - ax)
@@ -208,7 +217,7 @@ def post_smooth_cells(
 ):
     """y = x + omega D^-1 (b - A x), x = omega D^-1 b + alpha P y_coarse: the level's result."""
     c = wp.tid()
-    d = a[c * 25 + CENTRE]
+    d = a[c * STENCIL + CENTRE]
     if d <= 0.0:
         y[c] = 0.0
         return
@@ -216,7 +225,7 @@ def post_smooth_cells(
     ax = float(0.0)
     for ox in range(-2, 3):
         for oy in range(-2, 3):
-            a_co = a[c * 25 + stencil_slot(ox, oy)]
+            a_co = a[c * STENCIL + stencil_slot(ox, oy)]
             if a_co != 0.0:
                 ax += a_co * corrected(b, a, c + ox + oy * nx, nx, omega, alpha, y_coarse, nx_coarse)
     y[c] = x_c + omega * (b[c] - ax) / d
@@ -240,13 +249,13 @@ def solve_coarsest(
             c = m
             if s % 2 == 1:
                 c = cells - 1 - m
-            d = a[c * 25 + CENTRE]
+            d = a[c * STENCIL + CENTRE]
             if d > 0.0:
                 acc = b[c]
                 for ox in range(-2, 3):
                     for oy in range(-2, 3):
                         if ox != 0 or oy != 0:
-                            a_co = a[c * 25 + stencil_slot(ox, oy)]
+                            a_co = a[c * STENCIL + stencil_slot(ox, oy)]
                             if a_co != 0.0:
                                 acc -= a_co * y[c + ox + oy * nx]
                 y[c] = acc / d
@@ -267,38 +276,37 @@ def particle_corrected(
 
 @wp.kernel
 def post_smooth_particles(
-    n: int,
     r: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    params: SPHParams,
-    cell0: wp.array(dtype=wp.int32),
-    omega: float,
-    alpha: float,
-    y1: wp.array(dtype=float),
+    system: PPEArrays,
+    nl: NeighborList,
+    level: ParticleLevel,
     slot: int,
-    go: wp.array(dtype=wp.int32),
     # outputs
     z: wp.array(dtype=float),
-    scalars: wp.array(dtype=float),
+    solve: SolveControl,
 ):
     """z = M r, the V-cycle's result on the particles: x + omega D^-1 (r - A x) with x the pre-smoothed
-    correction plus alpha P y1; scalars[slot] += r.z (rows i < n; whole blocks, one atomic a block)."""
-    if go[0] == 0:
+    correction plus alpha P y1; solve.scalars[slot] += r.z (rows i < system.rows; whole blocks, one
+    atomic a block)."""
+    if solve.go[0] == 0:
         return
     i = wp.tid()
     rz = float(0.0)
-    if i < n:
+    diag = system.diag
+    cell0 = level.cell0
+    omega = level.omega
+    alpha = level.alpha
+    y1 = level.y1
+    if i < system.rows:
         d_i = diag[i]
         x_i = particle_corrected(i, r, diag, cell0, omega, alpha, y1)
         ax = d_i * x_i
-        for k in range(nbr_count[i]):
-            w = weight[weight_slot(i, k, params)]
+        for k in range(nl.count[i]):
+            w = system.weight[weight_slot(nl, i, k)]
             if w > 0.0:
-                ax -= w * particle_corrected(neighbor(nbr, i, k, params), r, diag, cell0, omega, alpha, y1)
+                ax -= w * particle_corrected(neighbor(nl, i, k), r, diag, cell0, omega, alpha, y1)
         z_i = x_i + omega * (r[i] - ax) / d_i
         z[i] = z_i
         rz = r[i] * z_i
+    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=slot)

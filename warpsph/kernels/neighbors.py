@@ -6,24 +6,23 @@ closer than the support radius, so later stages loop over true neighbours.
 
 import warp as wp
 
-from .common import SPHParams, neighbor_slot
+from .common import NeighborList, SPHParams, neighbor_slot
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def keep(nbr: wp.array(dtype=wp.int32), i: int, j: int, count: int, params: SPHParams):
+def keep(nl: NeighborList, i: int, j: int, count: int, params: SPHParams):
     """j into slot `count` of i's list while there is room; returns count + 1."""
     if count < params.max_neighbors:
-        nbr[neighbor_slot(i, count, params)] = j
+        nl.index[neighbor_slot(nl, i, count)] = j
     return count + 1
 
 
 @wp.func
-def finish(nbr_count: wp.array(dtype=wp.int32), overflow: wp.array(dtype=wp.int32), i: int, count: int,
-           params: SPHParams):
+def finish(nl: NeighborList, overflow: wp.array(dtype=wp.int32), i: int, count: int, params: SPHParams):
     """i's count, at most the slots; overflow[0] counts the particles with more neighbours."""
-    nbr_count[i] = wp.min(count, params.max_neighbors)
+    nl.count[i] = wp.min(count, params.max_neighbors)
     if count > params.max_neighbors:
         wp.atomic_add(overflow, 0, 1)
 
@@ -34,14 +33,13 @@ def find_neighbors(
     x3: wp.array(dtype=wp.vec3),
     params: SPHParams,
     # outputs
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    nl: NeighborList,
     overflow: wp.array(dtype=wp.int32),
 ):
     """List the neighbours (r_ij < h, j != i) of every particle (dummies too: they carry pair terms).
 
-    x3: positions with z = 0 [m], shape (n,); nbr: shape (n * max_neighbors,);
-    nbr_count: shape (n,); overflow[0] counts particles with more neighbours than slots.
+    x3: positions with z = 0 [m], shape (n,); nl: the lists written (index and count);
+    overflow[0] counts particles with more neighbours than slots.
     """
     i = wp.tid()
     x_i = x3[i]
@@ -49,8 +47,8 @@ def find_neighbors(
     for j in wp.hash_grid_query(grid, x_i, params.h):
         if j != i:
             if wp.length(x_i - x3[j]) < params.h:
-                count = keep(nbr, i, j, count, params)
-    finish(nbr_count, overflow, i, count, params)
+                count = keep(nl, i, j, count, params)
+    finish(nl, overflow, i, count, params)
 
 
 @wp.struct
@@ -134,8 +132,7 @@ def find_neighbors_sided(
     tank_offset: wp.array(dtype=wp.vec2),
     params: SPHParams,
     # outputs
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    nl: NeighborList,
     overflow: wp.array(dtype=wp.int32),
 ):
     """find_neighbors for a tank with thin plates: a pair is kept when in sight (in_sight). side_tag: 0, or 1 + 2 k + s for a wall or dummy particle of side s of plate k, shape
@@ -150,8 +147,8 @@ def find_neighbors_sided(
         if j != i:
             if wp.length(x_i - x3[j]) < params.h:
                 if in_sight(q_i, tag_i, wp.vec2(x3[j][0], x3[j][1]) - o, side_tag[j], plates):
-                    count = keep(nbr, i, j, count, params)
-    finish(nbr_count, overflow, i, count, params)
+                    count = keep(nl, i, j, count, params)
+    finish(nl, overflow, i, count, params)
 
 
 @wp.kernel

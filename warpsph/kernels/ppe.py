@@ -22,58 +22,80 @@ An earlier form used the current pressure's own gradient ``<grad p>_i``: a feedb
 iteration to the next that ran away at rows under a disordered surface (measured: a still tank with
 its particles jittered by +-dx/4 blew up at 0.2 s with it, and stays below 1.5 m/s without it).
 
-Storage: ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slot of the fluid
-(n_fluid * max_neighbors,); ``diag`` and ``rhs`` [Pa/m^2] per fluid row. The solvers' kernels
-(Jacobi, CG and their device scalars) are in ``krylov.py``.
+Storage (``PPEArrays``): ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slot of
+the fluid (n_fluid * max_neighbors,); ``diag`` and ``rhs`` [Pa/m^2] per fluid row. The solvers'
+kernels (Jacobi, CG and their device scalars) are in ``krylov.py``.
 """
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor, weight_slot
+from .common import (
+    FLUID,
+    ROW_UNKNOWN,
+    NeighborList,
+    Particles,
+    SPHParams,
+    StepInputs,
+    is_air,
+    kernel_grad_w,
+    kernel_w,
+    neighbor,
+    weight_slot,
+)
 
 wp.set_module_options({"enable_backward": False})
 
+
+@wp.struct
+class PPEArrays:
+    """The assembled pressure equation of the fluid rows (solver.pressure.PPESystem allocates it once):
+    what assemble_ppe writes and the solvers read."""
+
+    rows: int  # the unknowns' rows: the fluid, i < n_fluid
+    weight: wp.array(dtype=float)  # a_ij per neighbour slot (weight_slot), (n_fluid * max_neighbors,)
+    diag: wp.array(dtype=float)  # A_ii [1/m^2], (n_fluid,)
+    rhs: wp.array(dtype=float)  # b [Pa/m^2], (n_fluid,)
+    rhs_base: wp.array(dtype=float)  # b without the known neighbours' pressures [Pa/m^2], (n_fluid,)
+    div_v: wp.array(dtype=float)  # div V* [1/s], (n_fluid,)
+
+
 @wp.kernel
 def assemble_ppe(
-    x: wp.array(dtype=wp.vec2),
+    pa: Particles,
+    nl: NeighborList,
     v_star: wp.array(dtype=wp.vec2),
-    v_old: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    corr: wp.array(dtype=wp.mat22),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    dt: wp.array(dtype=float),
-    wall_force: wp.array(dtype=wp.vec2),
+    step: StepInputs,
     kernel_sum_ref: wp.array(dtype=float),
     params: SPHParams,
     # outputs
-    weight: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
-    rhs_base: wp.array(dtype=float),
-    div_v: wp.array(dtype=float),
+    system: PPEArrays,
 ):
     """Weights, diagonal, right-hand side [Pa/m^2] without the known neighbours' pressures
-    (add_known_pressures adds them) and div V* [1/s] of each fluid row (i < n_fluid). Weights:
-    a_ij > 0 of an unknown neighbour, -a_ij of a wall or dummy, 0 otherwise.
+    (add_known_pressures adds them) and div V* [1/s] of each fluid row (i < n_fluid) into system
+    (all but rhs). Weights: a_ij > 0 of an unknown neighbour, -a_ij of a wall or dummy, 0 otherwise.
 
-    v_old: V^n [m/s] (walls: their velocity), for the divergence relaxation; wall_force[0]: g - a
+    pa.v: V^n [m/s] (walls: their velocity), for the divergence relaxation; step.wall_force[0]: g - a
     [m/s^2], the effective gravity of the linear-consistency term; kernel_sum_ref: each fluid
-    particle's own kernel sum at t = 0 [-] (reference_kernel_sums), the density term's target."""
+    particle's own kernel sum at t = 0 [-], (n_fluid,) (reference_kernel_sums), the density term's
+    target."""
     i = wp.tid()
-    n = nbr_count[i]
+    x = pa.x
+    v_old = pa.v
+    kind = pa.kind
+    row_type = pa.row_type
+    corr = pa.corr
+    weight = system.weight
+    dt = step.dt
+    n = nl.count[i]
     if row_type[i] != ROW_UNKNOWN:
         for k in range(n):
-            weight[weight_slot(i, k, params)] = 0.0
-        diag[i] = 1.0
-        rhs_base[i] = 0.0
-        div_v[i] = 0.0
+            weight[weight_slot(nl, i, k)] = 0.0
+        system.diag[i] = 1.0
+        system.rhs_base[i] = 0.0
+        system.div_v[i] = 0.0
         return
     x_i = x[i]
     v_i = v_star[i]
-    p_i = p[i]
     b_i = corr[i]
     d = float(0.0)
     div = float(0.0)
@@ -83,11 +105,11 @@ def assemble_ppe(
     s_i = params.vol * kernel_w(0.0, params.h, params.w0)  # kernel sum (the density term)
     full = int(1)  # no free-surface particle or air in the support
     for k in range(n):
-        j = neighbor(nbr, i, k, params)
+        j = neighbor(nl, i, k)
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
-        air = is_air(j, kind, row_type, dummy_wall, params)
+        air = is_air(j, pa, params)
         if params.density_rate > 0.0 and r_ij < params.h:  # the density term's sum (nothing when off)
             if air or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
                 full = 0
@@ -108,30 +130,26 @@ def assemble_ppe(
                 w = a_ij
             else:  # wall, dummy or free-surface particle: known, stored negative (add_known_pressures)
                 w = -a_ij
-        weight[weight_slot(i, k, params)] = w
-    diag[i] = d
-    div_v[i] = div
+        weight[weight_slot(nl, i, k)] = w
+    system.diag[i] = d
+    system.div_v[i] = div
     # the divergence V^n still has (the projection is approximate) is removed at the rate
     # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt
     gamma = params.divergence_relaxation
-    rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, wall_force[0])
+    rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, step.wall_force[0])
     # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
     # particles have spread (s_i below a full lattice's) the source draws them in, over the time
     # 1 / density_rate; rows whose support the surface cuts are left out (their s_i is low anyway).
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
-    rhs_base[i] = rhs
+    system.rhs_base[i] = rhs
 
 
 @wp.kernel
 def reference_kernel_sums(
-    x: wp.array(dtype=wp.vec2),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    pa: Particles,
+    nl: NeighborList,
     params: SPHParams,
     # outputs
     kernel_sum_ref: wp.array(dtype=float),
@@ -143,14 +161,16 @@ def reference_kernel_sums(
     wider (a surface stretched over a wave, say) keeps that, so the term holds each particle's
     volume rather than pressing the fluid back onto a lattice."""
     i = wp.tid()
-    x_i = x[i]
+    kind = pa.kind
+    row_type = pa.row_type
+    x_i = pa.x[i]
     s_i = params.vol * kernel_w(0.0, params.h, params.w0)
     full = int(1)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        r_ij = wp.length(x_i - x[j])
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
+        r_ij = wp.length(x_i - pa.x[j])
         if r_ij < params.h and r_ij > 0.0:
-            if is_air(j, kind, row_type, dummy_wall, params) or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+            if is_air(j, pa, params) or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
                 full = 0
             else:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
@@ -164,21 +184,18 @@ def reference_kernel_sums(
 
 @wp.kernel
 def add_known_pressures(
-    rhs_base: wp.array(dtype=float),
-    weight: wp.array(dtype=float),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
+    nl: NeighborList,
     p: wp.array(dtype=float),
-    params: SPHParams,
     # outputs
-    rhs: wp.array(dtype=float),
+    system: PPEArrays,
 ):
-    """rhs = rhs_base + sum_j a_ij p_j over the known (wall, dummy, free-surface) neighbours, whose weights
-    assemble_ppe stored negative: the only part of the system a wall iteration changes."""
+    """system.rhs = rhs_base + sum_j a_ij p_j [Pa/m^2] over the known (wall, dummy, free-surface)
+    neighbours, whose weights assemble_ppe stored negative: the only part of the system a wall
+    iteration changes. p: pressure [Pa], shape (n,)."""
     i = wp.tid()
     b = float(0.0)
-    for k in range(nbr_count[i]):
-        w = weight[weight_slot(i, k, params)]
+    for k in range(nl.count[i]):
+        w = system.weight[weight_slot(nl, i, k)]
         if w < 0.0:
-            b -= w * p[neighbor(nbr, i, k, params)]
-    rhs[i] = rhs_base[i] + b
+            b -= w * p[neighbor(nl, i, k)]
+    system.rhs[i] = system.rhs_base[i] + b

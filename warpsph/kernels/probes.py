@@ -3,20 +3,26 @@ wall forces."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_w
+from .common import FLUID, ROW_UNKNOWN, Particles, SPHParams, is_air, kernel_w
 from .neighbors import ThinPlate, in_sight
 
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.struct
+class GaugeLines:
+    """Vertical lines of sample points (tank frame): line g at x[g] [m], shape (n_lines,), its
+    points at y0 + k dy [m]."""
+
+    x: wp.array(dtype=float)
+    y0: float
+    dy: float
+
+
 @wp.kernel
 def sample_pressure(
     grid: wp.uint64,
-    x: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    row_type: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
+    pa: Particles,
     side_tag: wp.array(dtype=wp.int32),
     plates: wp.array(dtype=ThinPlate),
     probe_x: wp.array(dtype=wp.vec2),
@@ -30,9 +36,10 @@ def sample_pressure(
     Fluid and submerged wall and dummy particles take part (a point on a wall is then at the centre
     of a symmetric support, and a linear field is read without bias), those the point sees past
     thin plates (neighbors.in_sight: its own side's); NaN when fluid covers less than 10 % of the
-    kernel support there (no fluid near the probe).
+    kernel support there (no fluid near the probe). side_tag: (n,); offset: the tank's displacement [m].
     """
     k = wp.tid()
+    x = pa.x
     q = probe_x[k] + offset
     q3 = wp.vec3(q[0], q[1], 0.0)
     num = float(0.0)
@@ -40,12 +47,12 @@ def sample_pressure(
     fluid = float(0.0)
     for j in wp.hash_grid_query(grid, q3, params.h):
         r = wp.length(q - x[j])
-        if r < params.h and not is_air(j, kind, row_type, dummy_wall, params) and in_sight(
+        if r < params.h and not is_air(j, pa, params) and in_sight(
                 probe_x[k], 0, x[j] - offset, side_tag[j], plates):
             w = params.vol * kernel_w(r, params.h, params.w0)
-            num += w * p[j]
+            num += w * pa.p[j]
             den += w
-            if kind[j] == FLUID:
+            if pa.kind[j] == FLUID:
                 fluid += w
     if fluid < 0.1:
         value[k] = wp.nan
@@ -57,20 +64,19 @@ def sample_pressure(
 def sample_fluid_fraction(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec2),
-    gauge_x: wp.array(dtype=float),
+    gauges: GaugeLines,
     plates: wp.array(dtype=ThinPlate),
-    y0: float,
-    dy: float,
     offset: wp.vec2,
     params: SPHParams,
     # outputs
     fraction: wp.array2d(dtype=float),
 ):
-    """Wave gauges: the fluid's kernel sum sum_j V_j W(q - x_j) [-] at points q = (gauge_x, y0 + k dy)
-    of each gauge line (tank frame [m]), the fluid in sight past thin plates; launch dim (n_gauges,
-    n_points). About 1 in the water, 1/2 on a flat surface, below 0.35 around a lone drop."""
+    """Wave gauges: the fluid's kernel sum sum_j V_j W(q - x_j) [-] at the points q of each gauge line
+    (tank frame [m]), the fluid in sight past thin plates; launch dim (n_gauges, n_points); x: (n,)
+    [m]; offset: the tank's displacement [m]. About 1 in the water, 1/2 on a flat surface, below
+    0.35 around a lone drop."""
     g, k = wp.tid()
-    q_t = wp.vec2(gauge_x[g], y0 + float(k) * dy)
+    q_t = wp.vec2(gauges.x[g], gauges.y0 + float(k) * gauges.dy)
     q = q_t + offset
     s = float(0.0)
     for j in wp.hash_grid_query(grid, wp.vec3(q[0], q[1], 0.0), params.h):

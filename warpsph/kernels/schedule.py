@@ -9,7 +9,14 @@ solve under it, ``next_step`` advances it at the end.
 
 import warp as wp
 
+from .boundary import TANK_ACCELERATION, TANK_DISPLACEMENT, TANK_SLOTS, TANK_VELOCITY
+
 wp.set_module_options({"enable_backward": False})
+
+# the PPE log, (LOG_SLOTS * steps,) int32: a step's entries at LOG_SLOTS * k + slot
+LOG_ITERATIONS = wp.constant(0)  # its solves' iterations, summed
+LOG_UNCONVERGED = wp.constant(1)  # its solves that stopped above the tolerance
+LOG_SLOTS = wp.constant(2)
 
 
 @wp.kernel
@@ -19,12 +26,13 @@ def select_tank_state(
     # outputs
     tank: wp.array(dtype=wp.vec2),
 ):
-    """One thread: tank[0..2] = the coming step's displacement [m], velocity [m/s], acceleration
-    [m/s^2] from schedule, shape (3 * steps,), three entries a step (x components; y = 0)."""
+    """One thread: tank (3,) = the coming step's displacement [m], velocity [m/s], acceleration
+    [m/s^2] (slots boundary.TANK_*) from schedule, shape (TANK_SLOTS * steps,), TANK_SLOTS entries a
+    step (x components; y = 0)."""
     k = counter[0]
-    tank[0] = schedule[3 * k]
-    tank[1] = schedule[3 * k + 1]
-    tank[2] = schedule[3 * k + 2]
+    tank[TANK_DISPLACEMENT] = schedule[TANK_SLOTS * k + TANK_DISPLACEMENT]
+    tank[TANK_VELOCITY] = schedule[TANK_SLOTS * k + TANK_VELOCITY]
+    tank[TANK_ACCELERATION] = schedule[TANK_SLOTS * k + TANK_ACCELERATION]
 
 
 @wp.kernel
@@ -37,12 +45,13 @@ def record_solve(
     # outputs
     log: wp.array(dtype=wp.int32),
 ):
-    """One thread, after a PPE solve: log[2 k] += its iterations, log[2 k + 1] += 1 if it stopped
-    above the tolerance (|r|^2 > target), k = counter[0]. log: shape (2 * steps,)."""
-    k = counter[0]
-    log[2 * k] = log[2 * k] + int(scalars[count_slot])
+    """One thread, after a PPE solve: the step's LOG_ITERATIONS += its iterations (scalars[count_slot]),
+    its LOG_UNCONVERGED += 1 if it stopped above the tolerance (scalars[residual_slot] >
+    scalars[target_slot]), the step k = counter[0]. log: shape (LOG_SLOTS * steps,)."""
+    k = LOG_SLOTS * counter[0]
+    log[k + LOG_ITERATIONS] = log[k + LOG_ITERATIONS] + int(scalars[count_slot])
     if scalars[residual_slot] > scalars[target_slot]:
-        log[2 * k + 1] = log[2 * k + 1] + 1
+        log[k + LOG_UNCONVERGED] = log[k + LOG_UNCONVERGED] + 1
 
 
 @wp.kernel

@@ -9,25 +9,28 @@ on a lattice at rest. A shift is capped at ``max_shift``.
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, SPHParams, is_air, kernel_grad_w, kernel_w, neighbor
-from .correction import pressure_gradient
-from .predictor import velocity_gradient
+from .common import (
+    FLUID,
+    ROW_UNKNOWN,
+    NeighborList,
+    Particles,
+    SPHParams,
+    StepInputs,
+    is_air,
+    kernel_grad_w,
+    kernel_w,
+    neighbor,
+)
+from .operators import pressure_gradient, velocity_gradient
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
 def compute_shift(
-    x: wp.array(dtype=wp.vec2),
-    v: wp.array(dtype=wp.vec2),
-    p: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    dummy_wall: wp.array(dtype=wp.int32),
-    corr: wp.array(dtype=wp.mat22),
-    row_type: wp.array(dtype=wp.int32),
-    nbr: wp.array(dtype=wp.int32),
-    nbr_count: wp.array(dtype=wp.int32),
-    dt: wp.array(dtype=float),
+    pa: Particles,
+    nl: NeighborList,
+    step: StepInputs,
     params: SPHParams,
     # outputs
     dr: wp.array(dtype=wp.vec2),
@@ -41,18 +44,19 @@ def compute_shift(
     tangential part of their shift; particles beside them (the surface band) lose any outward part.
     """
     i = wp.tid()
-    x_i = x[i]
+    row_type = pa.row_type
+    x_i = pa.x[i]
     s = wp.vec2(0.0, 0.0)
     grad_sum = wp.vec2(0.0, 0.0)
     near_surface = int(0)
-    for k in range(nbr_count[i]):
-        j = neighbor(nbr, i, k, params)
-        if kind[j] == FLUID:
+    for k in range(nl.count[i]):
+        j = neighbor(nl, i, k)
+        if pa.kind[j] == FLUID:
             if row_type[j] != ROW_UNKNOWN:
                 near_surface = 1
-        elif is_air(j, kind, row_type, dummy_wall, params):
+        elif is_air(j, pa, params):
             continue
-        x_ij = x_i - x[j]
+        x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
             s += (params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
@@ -61,7 +65,7 @@ def compute_shift(
     if params.shift_fickian == 1:
         d = -params.shift_eps * grad_sum
     elif params.shift_fickian == 2:  # Skillen et al. 2013: A h |u_i| dt, the same shift per distance travelled
-        d = -(params.shift_eps * wp.length(v[i]) * dt[0]) * grad_sum
+        d = -(params.shift_eps * wp.length(pa.v[i]) * step.dt[0]) * grad_sum
     free_surface = row_type[i] != ROW_UNKNOWN
     g = wp.length(grad_sum)
     if (free_surface or near_surface != 0) and g > 1.0e-6 / params.dx:
@@ -72,13 +76,13 @@ def compute_shift(
     m = wp.length(d)
     if m > params.max_shift:
         d = d * (params.max_shift / m)
-    g_v = velocity_gradient(i, x, v, corr, nbr, nbr_count, params)
+    g_v = velocity_gradient(i, pa, nl, params)
     dr[i] = d
     dv[i] = g_v * d
     if free_surface:
         dp[i] = 0.0
     else:
-        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, x, p, kind, row_type, dummy_wall, corr, nbr, nbr_count, params))
+        dp[i] = params.rho * wp.dot(d, pressure_gradient(i, pa, nl, params))
 
 
 @wp.kernel

@@ -16,6 +16,7 @@ import numpy as np
 import warp as wp
 
 from ..kernels import boundary, correction, diagnostics, free_surface, geometry, neighbors, ppe, predictor, schedule, shifting
+from ..kernels.common import Particles, StepInputs, particles_struct
 from ..config import resolve_preconditioner
 from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
@@ -29,6 +30,9 @@ class ISPHSolver:
     ``v_star`` [m/s] (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any
     frame force on the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18;
     ``tank`` (3,) vec2: the tank's displacement, velocity, acceleration for the coming step.
+    The kernels take them bundled (``kernels/common.py``), each bundle built once here around the
+    same arrays: ``nl`` (NeighborList), ``inputs`` (StepInputs: dt, the forces, the tank's offset and
+    wall velocity), ``tank_solids`` (correction.Tank); ``particles(state)`` (Particles) once per State.
 
     Chunks of steps (``begin_chunk``, ``run_steps``, ``chunk_log``): ``step_counter`` (1,) int32, the
     step's index in the chunk; ``tank_schedule`` (3 * max_chunk,) vec2, the tank's state for each
@@ -73,8 +77,15 @@ class ISPHSolver:
                          dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
         self.tank_frame = 0
-        self.wall_contacts = wp.zeros(3, dtype=wp.int32, device=d)  # put back [all, inner fluid], through a wall
-        self.system = PPESystem(m, self.nbr, self.nbr_count)
+        self.wall_contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device=d)  # slots CONTACTS_*
+        self.nl = m.neighbor_list(self.nbr, self.nbr_count)
+        st = self.inputs = StepInputs()
+        st.dt, st.body_force, st.wall_force = self.dt, self.body_force, self.wall_force
+        st.tank_offset, st.wall_velocity = self.tank_offset, self.wall_velocity
+        ts = self.tank_solids = correction.Tank()
+        ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
+        self._particles = None  # (state, its Particles)
+        self.system = PPESystem(m, self.nl)
         self.preconditioner = resolve_preconditioner(cs.preconditioner, nf, d.is_cuda)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega, preconditioner=self.preconditioner
@@ -92,8 +103,8 @@ class ISPHSolver:
         self.pressure_converged = True
         self.max_chunk = max_chunk
         self.step_counter = wp.zeros(1, dtype=wp.int32, device=d)
-        self.tank_schedule = wp.zeros(3 * max_chunk, dtype=wp.vec2, device=d)
-        self.ppe_log = wp.zeros(2 * max_chunk, dtype=wp.int32, device=d)
+        self.tank_schedule = wp.zeros(boundary.TANK_SLOTS * max_chunk, dtype=wp.vec2, device=d)
+        self.ppe_log = wp.zeros(schedule.LOG_SLOTS * max_chunk, dtype=wp.int32, device=d)
         self._tank_host = (0.0, 0.0, 0.0)
         self._chunk_dt = 0.0
         self.use_graph = d.is_cuda and wp.is_conditional_graph_supported()
@@ -108,13 +119,21 @@ class ISPHSolver:
         m, s = self.model, self.model.state()
         self.find_neighbors(s)
         self.compute_geometry(s)
-        self._launch(ppe.reference_kernel_sums, m.n_fluid,
-                     [s.x, m.kind, self.row_type, m.dummy_wall, self.nbr, self.nbr_count, m.params],
+        self._launch(ppe.reference_kernel_sums, m.n_fluid, [self.particles(s), self.nl, m.params],
                      [self.kernel_sum_ref])
 
     def _launch(self, kernel, dim, inputs, outputs=()):
         if dim > 0:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
+
+    def particles(self, s: State) -> Particles:
+        """The Particles of state s (its x, v, p; the model's kinds and dummies' walls; this solver's
+        row types and B), built at the first use for s and kept while s holds the same arrays."""
+        c = self._particles
+        if c is None or c[0] is not s or c[1].x is not s.x or c[1].v is not s.v or c[1].p is not s.p:
+            m = self.model
+            c = self._particles = (s, particles_struct(s.x, s.v, s.p, m.kind, self.row_type, m.dummy_wall, self.corr))
+        return c[1]
 
     # -- stages, in the order of the step ----------------------------------------------------
     def build_grid(self, s: State):
@@ -131,60 +150,34 @@ class ISPHSolver:
                 neighbors.find_neighbors_sided,
                 m.n,
                 [self.grid.id, self.x3, m.side_tag, m.thin_plate_array, self.tank_offset, m.params],
-                [self.nbr, self.nbr_count, self.overflow],
+                [self.nl, self.overflow],
             )
             return
-        self._launch(
-            neighbors.find_neighbors,
-            m.n,
-            [self.grid.id, self.x3, m.params],
-            [self.nbr, self.nbr_count, self.overflow],
-        )
+        self._launch(neighbors.find_neighbors, m.n, [self.grid.id, self.x3, m.params], [self.nl, self.overflow])
 
     def compute_geometry(self, s: State):
         """Free surface (div r), submerged walls, then B over the neighbours that are not air."""
-        m = self.model
-        nl = [self.nbr, self.nbr_count]
+        m, nl = self.model, self.nl
+        self._launch(geometry.detect_free_surface, m.n_fluid, [s.x, nl, m.params], [self.div_r, self.row_type])
         self._launch(
-            geometry.detect_free_surface, m.n_fluid, [s.x, *nl, m.params],
-            [self.div_r, self.row_type],
-        )
-        self._launch(
-            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, *nl, self.wall_force, m.params],
+            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, nl, self.inputs, m.params],
             [self.row_type],
         )
-        self._launch(
-            geometry.compute_correction, m.n, [s.x, m.kind, self.row_type, m.dummy_wall, *nl, m.params], [self.corr]
-        )
+        self._launch(geometry.compute_correction, m.n, [self.particles(s), nl, m.params], [self.corr])
 
     def shift_particles(self, s: State):
         m = self.model
-        self._launch(
-            shifting.compute_shift,
-            m.n_fluid,
-            [s.x, s.v, s.p, m.kind, m.dummy_wall, self.corr, self.row_type, self.nbr, self.nbr_count, self.dt,
-             m.params],
-            [self.dr, self.dv, self.dp],
-        )
+        self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs, m.params],
+                     [self.dr, self.dv, self.dp])
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
 
     def predict(self, s: State):
-        m = self.model
-        nl = [self.nbr, self.nbr_count]
+        m, pa, nl = self.model, self.particles(s), self.nl
         if self.sps:
-            self._launch(predictor.compute_eddy_viscosity, m.n_fluid, [s.x, s.v, self.corr, *nl, m.params], [self.nu_t])
-        self._launch(
-            predictor.predict_velocity,
-            m.n_fluid,
-            [s.x, s.v, self.nu_t, self.corr, *nl, self.body_force, self.dt, m.params],
-            [self.v_star],
-        )
-        self._launch(
-            boundary.wall_intermediate_velocity,
-            m.n_wall,
-            [s.x, s.v, m.kind, m.wall_normal, *nl, self.wall_force, self.dt, m.params],
-            [self.v_star],
-        )
+            self._launch(predictor.compute_eddy_viscosity, m.n_fluid, [pa, nl, m.params], [self.nu_t])
+        self._launch(predictor.predict_velocity, m.n_fluid, [pa, self.nu_t, nl, self.inputs, m.params], [self.v_star])
+        self._launch(boundary.wall_intermediate_velocity, m.n_wall, [pa, m.wall_normal, nl, self.inputs, m.params],
+                     [self.v_star])
         self._launch(boundary.dummy_intermediate_velocity, m.n_dummy, [m.dummy_wall, m.params], [self.v_star])
 
     def solve_pressure(self, s: State):
@@ -215,71 +208,39 @@ class ISPHSolver:
         if not self.surface_depth:
             return
         m = self.model
-        self._launch(
-            free_surface.surface_pressure,
-            m.n_fluid,
-            [self.row_type, self.wall_force, m.params],
-            [s.p],
-        )
+        self._launch(free_surface.surface_pressure, m.n_fluid, [self.row_type, self.wall_force, m.params], [s.p])
 
     def assemble_pressure(self, s: State):
         """The PPE for the fluid with the walls' current pressure (system: weights, diag, rhs)."""
-        m, sy = self.model, self.system
-        self._launch(
-            ppe.assemble_ppe,
-            m.n_fluid,
-            [s.x, self.v_star, s.v, s.p, m.kind, self.row_type, m.dummy_wall, self.corr, self.nbr, self.nbr_count,
-             self.dt, self.wall_force, self.kernel_sum_ref, m.params],
-            [sy.weight, sy.diag, sy.rhs_base, sy.div_v],
-        )
+        m = self.model
+        self._launch(ppe.assemble_ppe, m.n_fluid,
+                     [self.particles(s), self.nl, self.v_star, self.inputs, self.kernel_sum_ref, m.params],
+                     [self.system.arrays])
         self.add_known_pressures(s)
 
     def add_known_pressures(self, s: State):
         """b = the assembled base plus the walls' and dummies' current pressures (after a wall update)."""
-        m, sy = self.model, self.system
-        self._launch(ppe.add_known_pressures, m.n_fluid, [sy.rhs_base, sy.weight, self.nbr, self.nbr_count, s.p, m.params],
-                     [sy.rhs])
+        self._launch(ppe.add_known_pressures, self.model.n_fluid, [self.nl, s.p], [self.system.arrays])
 
     def correct(self, s: State):
-        m = self.model
-        self._launch(
-            correction.correct_and_drift,
-            m.n_fluid,
-            [s.p, m.kind, self.row_type, m.dummy_wall, self.v_star, self.corr, self.nbr, self.nbr_count, self.dt, m.params],
-            [s.x, s.v, self.x_new],
-        )
+        m, pa, nl, st = self.model, self.particles(s), self.nl, self.inputs
+        self._launch(correction.correct_and_drift, m.n_fluid, [pa, nl, self.v_star, st, m.params], [s.v, self.x_new])
         if self.collide:
-            self._launch(
-                correction.collide_and_drift,
-                m.n_fluid,
-                [s.x, s.v, m.kind, self.nbr, self.nbr_count, self.dt, m.params],
-                [self.v_collided, self.x_new],
-            )
+            self._launch(correction.collide_and_drift, m.n_fluid, [pa, nl, st, m.params],
+                         [self.v_collided, self.x_new])
             wp.copy(s.v, self.v_collided, count=m.n_fluid)
-        self._launch(
-            correction.keep_inside_tank,
-            m.n_fluid,
-            [self.row_type, self.tank_offset, self.wall_velocity, m.tank_length, m.tank_lid, self.baffles, m.params],
-            [self.x_new, s.v, self.wall_contacts],
-        )
+        self._launch(correction.keep_inside_tank, m.n_fluid, [self.row_type, st, self.tank_solids, m.params],
+                     [self.x_new, s.v, self.wall_contacts])
         if m.thin_plates:
-            self._launch(
-                correction.keep_off_thin_plates,
-                m.n_fluid,
-                [s.x, self.row_type, self.tank_offset, self.wall_velocity, m.thin_plate_array, m.params],
-                [self.x_new, s.v, self.wall_contacts],
-            )
+            self._launch(correction.keep_off_thin_plates, m.n_fluid,
+                         [s.x, self.row_type, st, self.tank_solids, m.params], [self.x_new, s.v, self.wall_contacts])
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_boundary_pressure(self, s: State):
         """Submerged walls from the fluid (air walls: 0), then every dummy from its wall (Eq. 18)."""
         m = self.model
-        self._launch(
-            boundary.extrapolate_wall_pressure,
-            m.n_wall,
-            [s.x, m.kind, self.row_type, self.nbr, self.nbr_count, self.wall_force, m.params],
-            [s.p],
-        )
+        self._launch(boundary.extrapolate_wall_pressure, m.n_wall, [self.particles(s), self.nl, self.inputs, m.params],
+                     [s.p])
         self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
     def set_tank(self, x: float, v: float, a: float, frame: str = "inertial") -> None:
@@ -294,12 +255,8 @@ class ISPHSolver:
 
     def apply_tank_motion(self, s: State):
         m = self.model
-        self._launch(
-            boundary.apply_tank_motion,
-            m.n - m.n_fluid,
-            [self.tank, wp.vec2(*m.gravity), self.tank_frame, m.params],
-            [s.v, self.tank_offset, self.wall_velocity, self.body_force, self.wall_force],
-        )
+        self._launch(boundary.apply_tank_motion, m.n - m.n_fluid,
+                     [self.tank, wp.vec2(*m.gravity), self.tank_frame, m.params], [s.v, self.inputs])
 
     def move_boundary(self, s: State):
         m = self.model
@@ -317,8 +274,8 @@ class ISPHSolver:
         if self.moving and tank_states is not None:
             if len(tank_states) > self.max_chunk:
                 raise ValueError(f"{len(tank_states)} steps in a chunk, at most {self.max_chunk}")
-            rows = np.zeros((3 * self.max_chunk, 2), dtype=np.float32)
-            rows[: 3 * len(tank_states), 0] = np.asarray(tank_states, dtype=np.float32).reshape(-1)
+            rows = np.zeros((boundary.TANK_SLOTS * self.max_chunk, 2), dtype=np.float32)
+            rows[: boundary.TANK_SLOTS * len(tank_states), 0] = np.asarray(tank_states, dtype=np.float32).reshape(-1)
             self.tank_schedule.assign(rows)
 
     def run_steps(self, s: State, n: int) -> None:
@@ -338,8 +295,9 @@ class ISPHSolver:
     def chunk_log(self, n: int) -> tuple[list[int], list[bool]]:
         """PPE iterations (summed over the wall iterations) and convergence of each of the chunk's
         first n steps (one host read: between chunks)."""
-        log = self.ppe_log.numpy()[: 2 * n].reshape(n, 2)
-        return [int(k) for k in log[:, 0]], [bool(u == 0) for u in log[:, 1]]
+        log = self.ppe_log.numpy()[: schedule.LOG_SLOTS * n].reshape(n, schedule.LOG_SLOTS)
+        its, unconverged = log[:, schedule.LOG_ITERATIONS], log[:, schedule.LOG_UNCONVERGED]
+        return [int(k) for k in its], [bool(u == 0) for u in unconverged]
 
     def _captured_step(self, s: State):
         """The step as a CUDA graph (captured at the first use, for this state's arrays); None, and

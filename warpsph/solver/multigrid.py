@@ -50,6 +50,8 @@ class Multigrid:
         self.a = [wp.zeros(nx * ny * mg.STENCIL, dtype=float, device=d) for nx, ny in self.shapes]
         self.b = [wp.zeros(nx * ny, dtype=float, device=d) for nx, ny in self.shapes]
         self.y = [wp.zeros(nx * ny, dtype=float, device=d) for nx, ny in self.shapes]
+        lv = self.particle_level = mg.ParticleLevel()  # the particles' link to level 1 (the kernels' argument)
+        lv.cell0, lv.y1, lv.omega, lv.alpha = self.cell0, self.y[0], self.omega, self.alpha
 
     @property
     def levels(self) -> int:
@@ -68,18 +70,18 @@ class Multigrid:
                      [self.cell0])
         for a in self.a:
             a.zero_()
-        self._launch(mg.galerkin_from_particles, nf, [s.diag, s.weight, s.nbr, s.nbr_count, s.model.params,
-                                                      self.cell0, nx], [self.a[0]])
+        self._launch(mg.galerkin_from_particles, nf, [s.arrays, s.nl, self.cell0, nx], [self.a[0]])
         for lv in range(1, self.levels):
             (fx, fy), (cx, _) = self.shapes[lv - 1], self.shapes[lv]
             self._launch(mg.galerkin_coarsen, fx * fy, [self.a[lv - 1], fx, cx], [self.a[lv]])
 
-    def apply(self, r, z, scalars, slot: int, go) -> None:
-        """z = M r on the fluid rows, and scalars[slot] += r.z (the V-cycle; a no-op once go[0] is 0)."""
+    def apply(self, r, z, control, slot: int) -> None:
+        """z = M r on the fluid rows, and control.scalars[slot] += r.z (the V-cycle; a no-op once
+        control.go[0] is 0; control: a kernels.krylov.SolveControl)."""
         s, nf, om, al = self.system, self.system.n_rows, self.omega, self.alpha
-        st = [s.diag, s.weight, s.nbr, s.nbr_count, s.model.params, self.cell0]
+        st = [s.arrays, s.nl, self.particle_level]
         self.b[0].zero_()
-        self._launch(mg.restrict_from_particles, nf, [nf, r, *st, om], [self.b[0]])
+        self._launch(mg.restrict_from_particles, nf, [r, *st], [self.b[0]])
         last = self.levels - 1
         for lv in range(last):
             (nx, ny), (cx, _) = self.shapes[lv], self.shapes[lv + 1]
@@ -92,5 +94,5 @@ class Multigrid:
             (nx, ny), (cx, _) = self.shapes[lv], self.shapes[lv + 1]
             self._launch(mg.post_smooth_cells, nx * ny, [self.b[lv], self.a[lv], nx, om, al, self.y[lv + 1], cx],
                          [self.y[lv]])
-        self._launch(mg.post_smooth_particles, krylov.reduce_dim(nf), [nf, r, *st, om, al, self.y[0], slot, go],
-                     [z, scalars], block_dim=krylov.REDUCE_BLOCK)
+        self._launch(mg.post_smooth_particles, krylov.reduce_dim(nf), [r, *st, slot],
+                     [z, control], block_dim=krylov.REDUCE_BLOCK)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import warp as wp
 
 from ..kernels import krylov, schedule
+from ..kernels.ppe import PPEArrays
 
 
 class PPESystem:
@@ -16,29 +17,30 @@ class PPESystem:
 
     ``weight`` a_ij per neighbour slot of the fluid (n_fluid * max_neighbors,): > 0 an unknown
     neighbour, < 0 (-a_ij) a known one (wall, dummy); per fluid row: ``diag`` A_ii, ``rhs`` b and
-    ``rhs_base`` b without the known pressures [Pa/m^2], ``div_v`` div V* [1/s].
+    ``rhs_base`` b without the known pressures [Pa/m^2], ``div_v`` div V* [1/s]. ``arrays``: the
+    same as one ``kernels.ppe.PPEArrays`` (the kernels' argument); ``nl``: the solver's
+    ``kernels.common.NeighborList``.
     """
 
-    def __init__(self, model, nbr, nbr_count):
+    def __init__(self, model, nl):
         d, nf, cap = model.device, model.n_fluid, model.params.max_neighbors
         self.model, self.device, self.n_rows = model, d, nf
-        self.nbr, self.nbr_count = nbr, nbr_count
+        self.nl, self.nbr, self.nbr_count = nl, nl.index, nl.count
         self.weight = wp.zeros(nf * cap, dtype=float, device=d)
         self.diag = wp.zeros(nf, dtype=float, device=d)
         self.rhs = wp.zeros(nf, dtype=float, device=d)
         self.rhs_base = wp.zeros(nf, dtype=float, device=d)  # rhs without the known pressures
         self.div_v = wp.zeros(nf, dtype=float, device=d)
-
-    def structure(self):
-        """The arrays every row operation needs, in kernel argument order."""
-        return [self.weight, self.nbr, self.nbr_count, self.model.params]
+        a = self.arrays = PPEArrays()
+        a.rows, a.weight, a.diag, a.rhs, a.rhs_base, a.div_v = (
+            nf, self.weight, self.diag, self.rhs, self.rhs_base, self.div_v)
 
     def matvec(self, x, y, z, alpha, beta):
         """z = alpha A x + beta y."""
         wp.launch(
             krylov.ppe_matvec,
             dim=self.n_rows,
-            inputs=[self.diag, *self.structure(), x, y, float(alpha), float(beta)],
+            inputs=[self.arrays, self.nl, x, y, float(alpha), float(beta)],
             outputs=[z],
             device=self.device,
         )
@@ -72,6 +74,8 @@ class PressureSolver:
         self.scalars = wp.zeros(krylov.N_SOLVER_SCALARS, dtype=float, device=d)  # slots: krylov.CG_*, ...
         self.iters = wp.zeros(1, dtype=wp.int32, device=d)
         self.go = wp.zeros(1, dtype=wp.int32, device=d)
+        c = self.control = krylov.SolveControl()  # the three above, the kernels' argument
+        c.scalars, c.iters, c.go = self.scalars, self.iters, self.go
         self._p = None
 
     def _iterate(self):
@@ -84,8 +88,8 @@ class PressureSolver:
     def _start_residual(self, n: int) -> None:
         """r = b - A p (A p in ``ad``), z = M^-1 r, d = z and the scalars r.z, r.r, b.b (diagonal M)."""
         s = self.system
-        wp.launch(krylov.cg_start, dim=krylov.reduce_dim(n), inputs=[n, s.diag, s.rhs, self.ad],
-                  outputs=[self.r, self.z, self.d, self.scalars], device=s.device, block_dim=krylov.REDUCE_BLOCK)
+        wp.launch(krylov.cg_start, dim=krylov.reduce_dim(n), inputs=[s.arrays, self.ad],
+                  outputs=[self.r, self.z, self.d, self.control], device=s.device, block_dim=krylov.REDUCE_BLOCK)
 
     def start(self, p, tolerance: float | None = None) -> None:
         """Launch the whole solve; p, shape (n_rows,), is the warm start and receives the result;
@@ -97,7 +101,7 @@ class PressureSolver:
         s.matvec(p, self.ad, self.ad, 1.0, 0.0)
         self._start_residual(n)
         wp.launch(krylov.cg_set_target, dim=1, inputs=[tol**2, self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
+                  outputs=[self.control], device=dev)
         self._start_direction()
         wp.capture_while(self.go, self._iterate)
 
@@ -131,10 +135,10 @@ class JacobiSolver(PressureSolver):
         s, n, dev = self.system, self.system.n_rows, self.system.device
         for src, dst, slot in ((self._p, self.z, krylov.JACOBI_RR_FIRST), (self.z, self._p, krylov.CG_RR)):
             wp.launch(krylov.jacobi_sweep, dim=krylov.reduce_dim(n),
-                      inputs=[n, s.diag, s.rhs, *s.structure(), src, self.omega, slot, self.go],
-                      outputs=[dst, self.scalars], device=dev, block_dim=krylov.REDUCE_BLOCK)
+                      inputs=[s.arrays, s.nl, src, self.omega, slot],
+                      outputs=[dst, self.control], device=dev, block_dim=krylov.REDUCE_BLOCK)
         wp.launch(krylov.jacobi_finish_pair, dim=1, inputs=[self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
+                  outputs=[self.control], device=dev)
 
 
 class CGSolver(PressureSolver):
@@ -161,8 +165,8 @@ class CGSolver(PressureSolver):
         if self.multigrid is None:
             return super()._start_residual(n)
         s, dev = self.system, self.system.device
-        wp.launch(krylov.cg_start_residual, dim=krylov.reduce_dim(n), inputs=[n, s.rhs, self.ad],
-                  outputs=[self.r, self.scalars], device=dev, block_dim=krylov.REDUCE_BLOCK)
+        wp.launch(krylov.cg_start_residual, dim=krylov.reduce_dim(n), inputs=[s.arrays, self.ad],
+                  outputs=[self.r, self.control], device=dev, block_dim=krylov.REDUCE_BLOCK)
 
     def _start_direction(self) -> None:
         """z = M r and d = z, only when the solve iterates at all (``go``; a conditional node in a graph):
@@ -171,24 +175,24 @@ class CGSolver(PressureSolver):
             wp.capture_if(self.go, self._first_v_cycle)
 
     def _first_v_cycle(self) -> None:
-        self.multigrid.apply(self.r, self.z, self.scalars, krylov.CG_RZ, self.go)
+        self.multigrid.apply(self.r, self.z, self.control, krylov.CG_RZ)
         wp.copy(self.d, self.z)
 
     def _iterate(self):
         s, n, dev = self.system, self.system.n_rows, self.system.device
         rows, block = krylov.reduce_dim(n), krylov.REDUCE_BLOCK
-        wp.launch(krylov.cg_matvec_dot, dim=rows, inputs=[n, s.diag, *s.structure(), self.d, self.go],
-                  outputs=[self.ad, self.scalars], device=dev, block_dim=block)
+        wp.launch(krylov.cg_matvec_dot, dim=rows, inputs=[s.arrays, s.nl, self.d],
+                  outputs=[self.ad, self.control], device=dev, block_dim=block)
         if self.multigrid is None:
-            wp.launch(krylov.cg_update_xr, dim=rows, inputs=[n, s.diag, self.d, self.ad, self.go],
-                      outputs=[self._p, self.r, self.z, self.scalars], device=dev, block_dim=block)
+            wp.launch(krylov.cg_update_xr, dim=rows, inputs=[s.arrays, self.d, self.ad],
+                      outputs=[self._p, self.r, self.z, self.control], device=dev, block_dim=block)
         else:
-            wp.launch(krylov.cg_update_xr_residual, dim=rows, inputs=[n, self.d, self.ad, self.go],
-                      outputs=[self._p, self.r, self.scalars], device=dev, block_dim=block)
-            self.multigrid.apply(self.r, self.z, self.scalars, krylov.CG_RZ_NEW, self.go)
-        wp.launch(krylov.cg_update_d, dim=n, inputs=[self.z, self.scalars, self.go], outputs=[self.d], device=dev)
+            wp.launch(krylov.cg_update_xr_residual, dim=rows, inputs=[s.arrays, self.d, self.ad],
+                      outputs=[self._p, self.r, self.control], device=dev, block_dim=block)
+            self.multigrid.apply(self.r, self.z, self.control, krylov.CG_RZ_NEW)
+        wp.launch(krylov.cg_update_d, dim=n, inputs=[self.z, self.control], outputs=[self.d], device=dev)
         wp.launch(krylov.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
-                  outputs=[self.scalars, self.iters, self.go], device=dev)
+                  outputs=[self.control], device=dev)
 
 
 PRESSURE_SOLVERS = {cls.name: cls for cls in (JacobiSolver, CGSolver)}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..kernels import diagnostics
+from ..kernels import correction, diagnostics
 from ..model import State
 
 
@@ -19,7 +19,7 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
     lo = wp.vec2(offset - margin, -margin)
     hi = wp.vec2(offset + m.tank_length + margin, m.tank_lid + margin)
     solver._launch(diagnostics.reduce_fluid_stats, m.n_fluid, [s.x, s.v, s.p, lo, hi], [solver.stats])
-    solver._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [s.x, m.kind, solver.nbr, solver.nbr_count, m.params],
+    solver._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [solver.particles(s), solver.nl, m.params],
                    [solver.stats])
     st = solver.stats.numpy()
     wc = solver.wall_contacts.numpy()
@@ -30,9 +30,9 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
         "max_pressure": float(st[diagnostics.STAT_MAX_P]),
         "collapsed": int(st[diagnostics.STAT_PAIRED]),
         "neighbor_overflow": int(solver.overflow.numpy()[0]),
-        "wall_contacts": int(wc[0]),
-        "wall_contacts_inner": int(wc[1]),
-        "wall_escapes": int(wc[2]),
+        "wall_contacts": int(wc[correction.CONTACTS_PUT_BACK]),
+        "wall_contacts_inner": int(wc[correction.CONTACTS_INNER]),
+        "wall_escapes": int(wc[correction.CONTACTS_THROUGH]),
     }
 
 
