@@ -1,7 +1,8 @@
 """The floor of a step: bytes its kernels must move, the card's copy bandwidth and arithmetic rate.
 
 Bytes are counted from the launches themselves (``count_launches`` wraps ``wp.launch`` and
-``wp.copy`` while the solver runs): every array a kernel takes is touched once per launched row,
+``wp.copy`` while the solver runs): every array a kernel takes (of its struct arguments, the
+array fields its source reads: ``fields_read``) is touched once per launched row,
 inputs read and outputs written, element size times ``min(len, dim)``; the neighbour-slot arrays
 (lists and PPE weights, n * max_neighbors long) once per listed neighbour of the launched rows.
 Gathers (``x[j]`` of a neighbour) are taken as served from cache, so this is a floor of the present
@@ -15,6 +16,9 @@ any card whose flop rate over its bandwidth exceeds about 1 flop/byte (``measure
 
 from __future__ import annotations
 
+import ast
+import inspect
+import textwrap
 import time
 from contextlib import contextmanager
 
@@ -96,7 +100,7 @@ class LaunchCounter:
 
     def launch(self, kernel, dim, inputs=(), outputs=()):
         dim = int(np.prod(dim)) if not isinstance(dim, int) else dim
-        b = sum(self._array_bytes(a, dim) for a in (*inputs, *outputs) if isinstance(a, wp.array))
+        b = sum(self._array_bytes(a, dim) for a in launch_arrays(kernel, (*inputs, *outputs)))
         self.bytes += b
         self.launches += 1
         key = getattr(kernel, "key", str(kernel))
@@ -108,6 +112,50 @@ class LaunchCounter:
 
     def grid_build(self, n):
         self.bytes += GRID_BUILD_BYTES * n
+
+
+def fields_read(func, param: str, _cache={}) -> frozenset:
+    """The fields of struct parameter ``param`` that Python function ``func`` (a kernel's or a
+    wp.func's) reads: ``param.field`` in its source, and those of the wp.funcs it passes ``param``
+    to, by their own parameter names."""
+    key = (func, param)
+    if key not in _cache:
+        _cache[key] = frozenset()  # a recursion's guard
+        tree = ast.parse(textwrap.dedent(inspect.getsource(func)))
+        found = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == param:
+                found.add(node.attr)
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+                callee = getattr(func.__globals__.get(node.func.id), "func", None)
+                if callee is None:
+                    continue
+                names = list(inspect.signature(callee).parameters)
+                for k, a in enumerate(node.args):
+                    if isinstance(a, ast.Name) and a.id == param and k < len(names):
+                        found |= fields_read(callee, names[k])
+        _cache[key] = frozenset(found)
+    return _cache[key]
+
+
+def launch_arrays(kernel, args) -> list:
+    """The arrays a launch touches: its array arguments, and of its struct arguments (the kernels'
+    bundles, kernels/common.py) the array fields the kernel reads (``fields_read``), each of those
+    once and none the launch also names."""
+    out = [a for a in args if isinstance(a, wp.array)]
+    seen = {id(a) for a in out}
+    func = getattr(kernel, "func", None)
+    names = list(inspect.signature(func).parameters) if func is not None else []
+    for k, a in enumerate(args):
+        if isinstance(a, wp.array) or not wp.types.is_struct(a):
+            continue
+        fields = fields_read(func, names[k]) if k < len(names) else a._cls.vars
+        for name in a._cls.vars:
+            f = getattr(a, name)
+            if name in fields and isinstance(f, wp.array) and id(f) not in seen:
+                seen.add(id(f))
+                out.append(f)
+    return out
 
 
 @contextmanager
