@@ -58,11 +58,14 @@ class FrameRenderer:
                           outputs=[self.value_range], device=d)
                 wp.launch(kc.finish_range, dim=1, inputs=[], outputs=[self.value_range], device=d)
         else:
-            self.value_range.assign(np.asarray([*fixed_range, 0.0, 0.0, 0.0], dtype=np.float32))
+            vr = np.zeros(kc.N_RANGE, dtype=np.float32)
+            vr[kc.RANGE_LO], vr[kc.RANGE_HI] = fixed_range
+            self.value_range.assign(vr)
         wp.launch(kc.particle_colors, dim=m.n,
                   inputs=[sim.solver.particles(s), self.lut, self.palette, field, self.value_range],
                   outputs=[self.points, self.rgb], device=d)
-        lo, hi = (float(r) for r in self.value_range.numpy()[:2])
+        vr = self.value_range.numpy()
+        lo, hi = float(vr[kc.RANGE_LO]), float(vr[kc.RANGE_HI])
         if field not in colormap.SCALAR_FIELDS or lo > hi:
             lo = hi = 0.0
         it = sim.ppe_iterations[-1] if sim.ppe_iterations else 0
