@@ -35,9 +35,10 @@ class ISPHSolver:
     wall velocity), ``tank_solids`` (correction.Tank); ``particles(state)`` (Particles) once per State.
 
     Chunks of steps (``begin_chunk``, ``run_steps``, ``chunk_log``): ``step_counter`` (1,) int32, the
-    step's index in the chunk; ``tank_schedule`` (3 * max_chunk,) vec2, the tank's state for each
-    step; ``ppe_log`` (2 * max_chunk,) int32, PPE iterations and unconverged solves of each step. A
-    step reads and writes device memory only: on CUDA it runs as one captured graph (``use_graph``).
+    step's index in the chunk; ``tank_schedule`` (boundary.TANK_SLOTS * max_chunk,) vec2, the tank's
+    state for each step; ``ppe_log`` (schedule.LOG_SLOTS * max_chunk,) int32, PPE iterations and
+    unconverged solves of each step (slots schedule.LOG_*). A step reads and writes device memory
+    only: on CUDA it runs as one captured graph (``use_graph``).
     """
 
     def __init__(self, model: Model, max_chunk: int = 64):
