@@ -1,0 +1,118 @@
+"""The simulator on a CUDA device against the CPU, where no test runner is installed (a GPU host).
+
+    python -m benchmarks.cuda_check [--out FILE.json]
+
+Checks, each printed PASS or FAIL with its figures (exit 1 when one fails):
+- cpu_vs_cuda (both preconditioners): a water column collapsing for 0.05 s (tests/test_cuda.py's
+  case), the front and a wall pressure within 1e-3 of the CPU's;
+- graph_vs_plain: a swayed tank stepped as one captured CUDA graph and launch by launch, x, v and p
+  within 1e-4 of each other (float sums in another order may differ in the last bits);
+- thin_plate: the paper's tank with its D/L = 0.5 plate of no thickness, 30 mm, 0.3 s, the wall
+  probe within 1e-2 of the CPU's and no particle through the plate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _case(**tables):
+    from warpsph.config import case_from_dict
+
+    d = {"name": "check", "tank": {"length": 0.6, "height": 0.4},
+         "particles": {"spacing": 0.02}, "time": {"end": 1.0, "output_interval": 0.01},
+         "fluid": [{"min": [0.0, 0.0], "max": [0.2, 0.3]}]}
+    for k, v in tables.items():
+        d[k] = {**d.get(k, {}), **v} if isinstance(v, dict) else v
+    return case_from_dict(d)
+
+
+def cpu_vs_cuda(preconditioner: str) -> dict:
+    from warpsph.simulation import Simulation
+
+    case = _case(solver={"preconditioner": preconditioner},
+                 probes=[{"name": "front", "kind": "front"}, {"name": "p", "kind": "pressure", "position": [0.0, 0.05]}])
+    out = {}
+    for device in ("cpu", "cuda"):
+        sim = Simulation(case, device)
+        sim.advance(0.05)
+        out[device] = sim.probe_values()
+    err = max(abs(out["cuda"][k] - out["cpu"][k]) / max(abs(out["cpu"][k]), 1e-12) for k in ("front", "p"))
+    return {"ok": bool(np.isfinite(err) and err < 1e-3), "rel_err": err, **{d: out[d] for d in out}}
+
+
+def graph_vs_plain() -> dict:
+    from warpsph.simulation import Simulation
+
+    case = _case(fluid=[{"min": [0.0, 0.0], "max": [0.6, 0.2]}], particles={"spacing": 0.01},
+                 motion={"kind": "sine", "amplitude": 0.01, "period": 0.8})
+    res = {}
+    for graph in (True, False):
+        sim = Simulation(case, "cuda")
+        sim.solver.use_graph = graph
+        sim.advance(0.1)
+        res[graph] = sim.state.numpy()
+    err = max(float(np.max(np.abs(res[True][k] - res[False][k]))) / max(float(np.max(np.abs(res[False][k]))), 1e-12)
+              for k in ("x", "v", "p"))
+    return {"ok": bool(np.isfinite(err) and err < 1e-4), "rel_err": err}
+
+
+def thin_plate() -> dict:
+    from warpsph.config import load_case
+    from warpsph.simulation import Simulation
+
+    case = load_case(os.path.join(ROOT, "cases", "paper", "vertical_D050.toml"),
+                     ["particles.spacing=0.03", "time.end=0.3", "output.snapshots=false"])
+    out = {}
+    for device in ("cpu", "cuda"):
+        sim = Simulation(case, device)
+        sim.advance(0.3)
+        out[device] = {**sim.probe_values(), "through": int(sim.solver.wall_contacts.numpy()[2])}
+    key = next(k for k in out["cpu"] if k != "through")
+    err = abs(out["cuda"][key] - out["cpu"][key]) / max(abs(out["cpu"][key]), 1e-12)
+    return {"ok": bool(err < 1e-2 and out["cuda"]["through"] == 0), "probe": key, "rel_err": err, **out}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_ERROR
+    wp.config.quiet = True
+    wp.init()
+    if not wp.is_cuda_available():
+        print("no CUDA device here")
+        return 2
+    record = {"device": wp.get_device("cuda").name, "warp": wp.__version__, "checks": {}}
+    checks = [("cpu_vs_cuda_jacobi", lambda: cpu_vs_cuda("jacobi")),
+              ("cpu_vs_cuda_multigrid", lambda: cpu_vs_cuda("multigrid")),
+              ("graph_vs_plain", graph_vs_plain), ("thin_plate", thin_plate)]
+    failed = 0
+    for name, fn in checks:
+        t0 = time.perf_counter()
+        try:
+            r = fn()
+        except Exception as err:  # noqa: BLE001 - a check that raises is a failed check, reported
+            r = {"ok": False, "error": f"{type(err).__name__}: {err}"}
+        r["wall_s"] = time.perf_counter() - t0
+        record["checks"][name] = r
+        failed += not r["ok"]
+        print(f"{'PASS' if r['ok'] else 'FAIL'} {name}: " + json.dumps({k: v for k, v in r.items() if k != 'ok'}, default=str), flush=True)
+    if a.out:
+        with open(a.out, "w") as f:
+            json.dump(record, f, indent=1, default=str)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
