@@ -57,7 +57,7 @@ def graph_vs_plain() -> dict:
     res = {}
     for graph in (True, False):
         sim = Simulation(case, "cuda")
-        sim.solver.use_graph = graph
+        sim.stepper.use_graph = graph
         sim.advance(0.1)
         res[graph] = sim.state.numpy()
     err = max(float(np.max(np.abs(res[True][k] - res[False][k]))) / max(float(np.max(np.abs(res[False][k]))), 1e-12)

@@ -101,7 +101,18 @@ def staged_steps(sim, n: int) -> dict:
     step_s, its = [], []
     timer = StageTimer(so)
     with timer:
-        if hasattr(so, "device_step"):
+        if hasattr(sim, "stepper"):  # step(state_in, state_out, control), chunks in the stepper
+            sim.stepper.begin_chunk(dt, _tank_states(sim, dt, n))
+            for _ in range(n):
+                wp.synchronize_device(dev)
+                t0 = time.perf_counter()
+                so.step(s, s, sim.control)
+                wp.synchronize_device(dev)
+                step_s.append(time.perf_counter() - t0)
+                s.t += dt
+                s.step += 1
+            its = sim.stepper.chunk_log(n)[0]
+        elif hasattr(so, "device_step"):
             so.begin_chunk(dt, _tank_states(sim, dt, n))
             for _ in range(n):
                 wp.synchronize_device(dev)

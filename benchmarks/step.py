@@ -159,7 +159,15 @@ def staged_steps_plain(sim) -> None:
     """One step of the plain (uncaptured) path, for counting launches."""
     so, s = sim.solver, sim.state
     dt = sim._next_dt()
-    if hasattr(so, "device_step"):
+    if hasattr(sim, "stepper"):  # the solver's step(state_in, state_out, control), chunks in the stepper
+        from .stages import _tank_states
+
+        sim.stepper.begin_chunk(dt, _tank_states(sim, dt, 1))
+        so.step(s, s, sim.control)
+        s.t += dt
+        s.step += 1
+        sim.ppe_iterations.extend(sim.stepper.chunk_log(1)[0])
+    elif hasattr(so, "device_step"):
         from .stages import _tank_states
 
         so.begin_chunk(dt, _tank_states(sim, dt, 1))
@@ -185,10 +193,11 @@ def check_graph(case_name: str, size: int, device, steps: int, overrides=()) -> 
     out = {}
     for graph in (True, False):
         sim = Simulation(case, str(device))
-        if hasattr(sim.solver, "use_graph"):
-            sim.solver.use_graph = sim.solver.use_graph and graph
+        driver = getattr(sim, "stepper", sim.solver)  # where the graph lives (the solver, before the stepper)
+        if hasattr(driver, "use_graph"):
+            driver.use_graph = driver.use_graph and graph
         _advance_steps(sim, steps)
-        out[graph] = (sim.state.numpy(), list(sim.ppe_iterations), bool(getattr(sim.solver, "use_graph", False)))
+        out[graph] = (sim.state.numpy(), list(sim.ppe_iterations), bool(getattr(driver, "use_graph", False)))
         n_fluid = sim.model.n_fluid
     (a, ia, ga), (b, ib, _) = out[True], out[False]
     p_scale = float(np.abs(b["p"]).max())

@@ -76,7 +76,7 @@ def test_jacobi_and_cg_agree(wp):
         case = make_case(fluid=[DAM], solver={"pressure": name, "tolerance": 1e-5, "max_iterations": 20000})
         sim = Simulation(case, "cpu")
         for _ in range(10):
-            sim.solver.step(sim.state, 5e-4)
+            sim.stepper.step(sim.state, 5e-4)
         result[name] = sim.state.p.numpy()[: sim.model.n_fluid]
     scale = np.abs(result["cg"]).max()
     assert scale > 500.0  # about 0.4 rho g H at the corner: the column is not hydrostatic any more

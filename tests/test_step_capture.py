@@ -19,7 +19,7 @@ def _run(use_graph: bool, frame: str = "inertial", preconditioner: str = "auto")
     case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.2]}], motion={**SWAY, "frame": frame},
                      particles={"spacing": 0.04}, solver={"preconditioner": preconditioner})
     sim = Simulation(case, "cpu")
-    sim.solver.use_graph = use_graph
+    sim.stepper.use_graph = use_graph
     sim.advance(0.013)  # a chunk of 10 and a shorter last chunk of another dt
     sim.advance(0.03)
     d = sim.state.numpy()
@@ -52,11 +52,11 @@ def test_chunk_log_counts_each_step(wp):
     dt = 5e-4
     steps = []
     for _ in range(4):
-        a.solver.step(a.state, dt)
-        steps.append(a.solver.pressure_iterations)
-    b.solver.begin_chunk(dt)
-    b.solver.run_steps(b.state, 4)
-    its, ok = b.solver.chunk_log(4)
+        a.stepper.step(a.state, dt)
+        steps.append(a.stepper.pressure_iterations)
+    b.stepper.begin_chunk(dt)
+    b.stepper.run_steps(b.state, 4)
+    its, ok = b.stepper.chunk_log(4)
     assert its == steps and all(ok) and sum(its) > 0
     assert np.array_equal(a.state.p.numpy(), b.state.p.numpy())
 

@@ -21,7 +21,9 @@ from .model import Model
 from .motion import TankMotion
 from .volume import VolumeMonitor
 from .probes import ProbeSet
+from .control import Control
 from .solver import ISPHSolver, readback
+from .solver.stepper import Stepper
 
 CHUNK = 10  # steps between host reads
 
@@ -49,7 +51,9 @@ class Simulation:
         self.particles_init = build_particles(case)
         self.model = Model(case, self.particles_init, self.device)
         self.state = self.model.state()
-        self.solver = ISPHSolver(self.model)
+        self.control = Control(self.device)
+        self.solver = ISPHSolver(self.model, self.control)
+        self.stepper = Stepper(self.solver, self.control)
         self.probes = ProbeSet(self.model, case.probes)
         self.motion = TankMotion(case.motion)
         if self.motion.moving:
@@ -109,15 +113,15 @@ class Simulation:
                 for _ in range(n):
                     tank.append(self.motion.state(t + dt))
                     t += dt
-            self.solver.begin_chunk(dt, tank)
+            self.stepper.begin_chunk(dt, tank)
             if on_step is None:
-                self.solver.run_steps(s, n)
-                for iterations, converged in zip(*self.solver.chunk_log(n)):
+                self.stepper.run_steps(s, n)
+                for iterations, converged in zip(*self.stepper.chunk_log(n)):
                     self._check_pressure_solve(iterations, converged)
             else:  # a step at a time, its log read after it (the hook looks at each step)
                 for k in range(n):
-                    self.solver.run_steps(s, 1)
-                    its, ok = self.solver.chunk_log(k + 1)
+                    self.stepper.run_steps(s, 1)
+                    its, ok = self.stepper.chunk_log(k + 1)
                     self._check_pressure_solve(its[k], ok[k])
                     on_step(self)
             if last:  # land exactly on the output time
@@ -128,7 +132,7 @@ class Simulation:
 
     def _set_tank(self, t: float):
         x, v, a = self.motion.state(t)
-        self.solver.set_tank(x, v, a, self.motion.frame)
+        self.stepper.set_tank(x, v, a, self.motion.frame)
         if t == 0.0:  # the case is built where the motion puts the tank at t = 0 (x(0) of any motion)
             self.solver.apply_tank_motion(self.state)
             self.solver.move_boundary(self.state)

@@ -10,40 +10,38 @@ neighbour search a step instead of two. Bracketed stages run only when the case 
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import warp as wp
 
 from ..kernels import boundary, correction, diagnostics, free_surface, geometry, neighbors, ppe, predictor, schedule, shifting
 from ..kernels.common import Particles, StepInputs, particles_struct
 from ..config import resolve_preconditioner
+from ..control import Control
 from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
 
 
 class ISPHSolver:
-    """Advances a State by one step: ``step(state, dt)``. Allocates everything once, here.
+    """Advances a State by one step: ``step(state_in, state_out, control)`` (newton's form; the
+    Model static, the State what changes, the Control the per-step inputs, ``warpsph/control.py``).
+    Allocates everything once, here; chunks of steps and the captured graph are the driver's
+    (``stepper.Stepper``).
 
     Scratch (device arrays): ``nbr``, ``nbr_count`` neighbour lists (n * max_neighbors,), (n,);
     ``corr`` B_i (n,) mat22; ``div_r`` (n,); ``row_type`` (n_rows,) int32; ``nu_t`` [m^2/s] (n_rows,);
-    ``v_star`` [m/s] (n,) vec2; ``dt`` [s] (1,); ``body_force`` [m/s^2] (1,) vec2: gravity plus any
-    frame force on the fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18;
-    ``tank`` (3,) vec2: the tank's displacement, velocity, acceleration for the coming step.
-    The kernels take them bundled (``kernels/common.py``), each bundle built once here around the
-    same arrays: ``nl`` (NeighborList), ``inputs`` (StepInputs: dt, the forces, the tank's offset and
-    wall velocity), ``tank_solids`` (correction.Tank); ``particles(state)`` (Particles) once per State.
-
-    Chunks of steps (``begin_chunk``, ``run_steps``, ``chunk_log``): ``step_counter`` (1,) int32, the
-    step's index in the chunk; ``tank_schedule`` (boundary.TANK_SLOTS * max_chunk,) vec2, the tank's
-    state for each step; ``ppe_log`` (schedule.LOG_SLOTS * max_chunk,) int32, PPE iterations and
-    unconverged solves of each step (slots schedule.LOG_*). A step reads and writes device memory
-    only: on CUDA it runs as one captured graph (``use_graph``).
+    ``v_star`` [m/s] (n,) vec2; ``body_force`` [m/s^2] (1,) vec2: gravity plus any frame force on the
+    fluid; ``wall_force`` [m/s^2] (1,) vec2: g - wall acceleration, for Eq. 18. ``dt`` is the
+    Control's. The kernels take them bundled (``kernels/common.py``), each bundle built once here
+    around the same arrays: ``nl`` (NeighborList), ``inputs`` (StepInputs: dt, the forces, the tank's
+    offset and wall velocity), ``tank_solids`` (correction.Tank); ``particles(state)`` (Particles)
+    once per State. A step reads and writes device memory only.
     """
 
-    def __init__(self, model: Model, max_chunk: int = 64):
+    def __init__(self, model: Model, control: Control | None = None):
         self.model = model
         m, d = model, model.device
+        self.control = control if control is not None else Control(d)
+        ctl = self.control
         cs = m.case.solver
         cap = m.params.max_neighbors
         n, nf, rows = m.n, m.n_fluid, m.n_rows
@@ -63,21 +61,18 @@ class ISPHSolver:
         self.dr = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dv = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dp = wp.zeros(nf, dtype=float, device=d)
-        self.dt = wp.zeros(1, dtype=float, device=d)
+        self.dt = ctl.dt  # the Control's: [s], (1,)
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)  # solver/readback.py
         self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
-        self.tank = wp.zeros(3, dtype=wp.vec2, device=d)  # displacement, velocity, acceleration at t + dt
         self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
-        self.moving = False  # set_tank() switches the motion stages on
         thin = {t.baffle for t in model.thin_plates}
         rects = np.array([r for b, r in enumerate(model.baffle_rectangles) if b not in thin],
                          dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
-        self.tank_frame = 0
         self.wall_contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device=d)  # slots CONTACTS_*
         self.nl = m.neighbor_list(self.nbr, self.nbr_count)
         st = self.inputs = StepInputs()
@@ -100,16 +95,6 @@ class ISPHSolver:
         self._views = None
         self.wall_iterations = cs.wall_iterations
         self.wall_iteration_tolerance = cs.wall_iteration_tolerance or None  # the solves before the last
-        self.pressure_iterations = 0
-        self.pressure_converged = True
-        self.max_chunk = max_chunk
-        self.step_counter = wp.zeros(1, dtype=wp.int32, device=d)
-        self.tank_schedule = wp.zeros(boundary.TANK_SLOTS * max_chunk, dtype=wp.vec2, device=d)
-        self.ppe_log = wp.zeros(schedule.LOG_SLOTS * max_chunk, dtype=wp.int32, device=d)
-        self._tank_host = (0.0, 0.0, 0.0)
-        self._chunk_dt = 0.0
-        self.use_graph = d.is_cuda and wp.is_conditional_graph_supported()
-        self._graph = None  # (state, captured step)
         # the density term's target, each fluid particle's kernel sum in the initial layout [-]
         self.kernel_sum_ref = wp.full(nf, m.params.kernel_sum_rest, dtype=float, device=d)
         if m.params.density_rate > 0.0:
@@ -198,7 +183,7 @@ class ISPHSolver:
             self.pressure.start(p_fluid, self.wall_iteration_tolerance if it < last else None)
             if self.clamp:
                 self._launch(boundary.clamp_negative_pressure, m.n_fluid, [], [p_fluid])
-            self.pressure.record(self.step_counter, self.ppe_log)
+            self.pressure.record(self.control.step, self.control.ppe_log)
             self.update_surface_pressure(s)  # the solve leaves its known rows at 0
             self.update_boundary_pressure(s)
 
@@ -244,90 +229,30 @@ class ISPHSolver:
                      [s.p])
         self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
 
-    def set_tank(self, x: float, v: float, a: float, frame: str = "inertial") -> None:
-        """Tank displacement [m], velocity [m/s] and acceleration [m/s^2] for the coming step (at t + dt).
-
-        Never called for a tank at rest: then the motion stages cost nothing.
-        """
-        self.moving = True
-        self.tank_frame = 1 if frame == "tank" else 0
-        self._tank_host = (x, v, a)
-        self.tank.assign(np.array([[x, 0.0], [v, 0.0], [a, 0.0]], dtype=np.float32))
-
     def apply_tank_motion(self, s: State):
         m = self.model
+        c = self.control
         self._launch(boundary.apply_tank_motion, m.n - m.n_fluid,
-                     [self.tank, wp.vec2(*m.gravity), self.tank_frame, m.params], [s.v, self.inputs])
+                     [c.tank, wp.vec2(*m.gravity), c.tank_frame, m.params], [s.v, self.inputs])
 
     def move_boundary(self, s: State):
         m = self.model
         self._launch(boundary.move_boundary, m.n - m.n_fluid, [self.boundary_x0, self.tank_offset, m.params], [s.x])
 
-    # -- chunks of steps: inputs written once, log read once, steps free of host reads ---------
-    def begin_chunk(self, dt: float, tank_states=None) -> None:
-        """Inputs of the coming steps: dt [s] for all of them; tank_states, one (x, v, a) a step
-        (the tank at the end of that step, see set_tank), for a moving tank. Host writes, before
-        the steps; zeroes the step counter and the PPE log."""
-        self._chunk_dt = dt
-        self.dt.fill_(dt)
-        self.step_counter.zero_()
-        self.ppe_log.zero_()
-        if self.moving and tank_states is not None:
-            if len(tank_states) > self.max_chunk:
-                raise ValueError(f"{len(tank_states)} steps in a chunk, at most {self.max_chunk}")
-            rows = np.zeros((boundary.TANK_SLOTS * self.max_chunk, 2), dtype=np.float32)
-            rows[: boundary.TANK_SLOTS * len(tank_states), 0] = np.asarray(tank_states, dtype=np.float32).reshape(-1)
-            self.tank_schedule.assign(rows)
-
-    def run_steps(self, s: State, n: int) -> None:
-        """n steps of the chunk begun by begin_chunk (n <= max_chunk): the captured step replayed n
-        times on CUDA, the plain step on the CPU. s.t and s.step advance on the host."""
-        if n > self.max_chunk:
-            raise ValueError(f"{n} steps in a chunk, at most {self.max_chunk}")
-        graph = self._captured_step(s) if self.use_graph else None
-        for _ in range(n):
-            if graph is not None:
-                wp.capture_launch(graph)
-            else:
-                self.device_step(s)
-            s.t += self._chunk_dt
-            s.step += 1
-
-    def chunk_log(self, n: int) -> tuple[list[int], list[bool]]:
-        """PPE iterations (summed over the wall iterations) and convergence of each of the chunk's
-        first n steps (one host read: between chunks)."""
-        log = self.ppe_log.numpy()[: schedule.LOG_SLOTS * n].reshape(n, schedule.LOG_SLOTS)
-        its, unconverged = log[:, schedule.LOG_ITERATIONS], log[:, schedule.LOG_UNCONVERGED]
-        return [int(k) for k in its], [bool(u == 0) for u in unconverged]
-
-    def _captured_step(self, s: State):
-        """The step as a CUDA graph (captured at the first use, for this state's arrays); None, and
-        the plain path from then on, where the capture fails."""
-        if self._graph is None or self._graph[0] is not s:
-            try:
-                with wp.ScopedCapture(device=self.model.device) as capture:
-                    self.device_step(s)
-            except Exception as err:  # noqa: BLE001 - a driver without conditional nodes, say
-                warnings.warn(f"warpsph: CUDA graph capture of the step failed ({err}); running it uncaptured")
-                self.use_graph = False
-                return None
-            # a capture records the launches without running them: the state is as it was
-            self._graph = (s, capture.graph)
-        return self._graph[1]
-
-    def step(self, s: State, dt: float) -> None:
-        """Advance s by dt [s] in place: a chunk of one step (the tank as set_tank left it), then
-        ``pressure_iterations`` and ``pressure_converged`` from its log (one host read)."""
-        self.begin_chunk(dt, [self._tank_host])
-        self.run_steps(s, 1)
-        its, ok = self.chunk_log(1)
-        self.pressure_iterations, self.pressure_converged = its[0], ok[0]
-
-    def device_step(self, s: State) -> None:
-        """One step on the device (t on the host aside): launches only, no host reads or writes, so
-        that it can be captured. Inputs: dt, step_counter, tank_schedule (begin_chunk)."""
-        if self.moving:
-            self._launch(schedule.select_tank_state, 1, [self.step_counter, self.tank_schedule], [self.tank])
+    # -- the step -------------------------------------------------------------------------------
+    def step(self, state_in: State, state_out: State, control: Control) -> None:
+        """One step from state_in to state_out (the same State: in place) with control's inputs (dt,
+        the tank's schedule, the step's index; ``stepper.Stepper`` writes them a chunk at a time):
+        launches only, no host reads or writes, so that it can be captured. t and the step count
+        are the driver's (on the host)."""
+        if control is not self.control:
+            raise ValueError("a solver steps with the Control it was built with (its arrays are bound at setup)")
+        s = state_out
+        if state_out is not state_in:
+            for a in ("x", "v", "p"):
+                wp.copy(getattr(state_out, a), getattr(state_in, a))
+        if control.moving:
+            self._launch(schedule.select_tank_state, 1, [control.step, control.tank_schedule], [control.tank])
             self.apply_tank_motion(s)
         self.find_neighbors(s)
         self.compute_geometry(s)
@@ -336,9 +261,9 @@ class ISPHSolver:
         self.predict(s)
         self.solve_pressure(s)
         self.correct(s)
-        if self.moving:
+        if control.moving:
             self.move_boundary(s)
-        self._launch(schedule.next_step, 1, [], [self.step_counter])
+        self._launch(schedule.next_step, 1, [], [control.step])
 
     def prepare(self, s: State) -> None:
         """Make a fresh state consistent before the first step: neighbours, flags, wall pressures."""
