@@ -75,7 +75,7 @@ def thin_plate() -> dict:
     for device in ("cpu", "cuda"):
         sim = Simulation(case, device)
         sim.advance(0.3)
-        out[device] = {**sim.probe_values(), "through": int(sim.solver.wall_contacts.numpy()[2])}
+        out[device] = {**sim.probe_values(), "through": int(sim.state.wall_contacts.numpy()[2])}
     key = next(k for k in out["cpu"] if k != "through")
     err = abs(out["cuda"][key] - out["cpu"][key]) / max(abs(out["cpu"][key]), 1e-12)
     return {"ok": bool(err < 1e-2 and out["cuda"]["through"] == 0), "probe": key, "rel_err": err, **out}

@@ -195,14 +195,14 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
                 progress(sim, values)
     except Unstable as err:
         status, diagnosis = "unstable", str(err)
-    contacts = int(sim.solver.wall_contacts.numpy()[0])
+    contacts = int(sim.state.wall_contacts.numpy()[0])
     steps = sim.state.step
     n_fluid = sim.model.n_fluid
     return {
         "status": status, "diagnosis": diagnosis, "nan_probe": nan_probe,
         "n_fluid": n_fluid, "steps": steps, "t_reached": t_reached, "t_end": case.time.end,
         "wall_contacts": contacts,
-        "wall_escapes": int(sim.solver.wall_contacts.numpy()[2]),
+        "wall_escapes": int(sim.state.wall_contacts.numpy()[2]),
         "contacts_per_1000": 1000.0 * contacts / max(1, n_fluid * steps),
         "ppe_iterations_mean": float(np.mean(sim.ppe_iterations)) if sim.ppe_iterations else 0.0,
         "wall_s": time.perf_counter() - t0,
@@ -230,6 +230,6 @@ if __name__ == "__main__":  # python3 tests/random_cases.py SEED INDEX [NMIN NMA
         print(f"progress t {sim.state.t:.4f} / {sim.case.time.end:g} s, step {sim.state.step}, "
               f"{time.perf_counter() - t_start:.1f} s wall, {sim.model.n_fluid} fluid, "
               f"PPE it {np.mean(sim.ppe_iterations[-100:]):.1f}, wall contacts "
-              f"{int(sim.solver.wall_contacts.numpy()[0])}, {values}", flush=True)
+              f"{int(sim.state.wall_contacts.numpy()[0])}, {values}", flush=True)
 
     print(json.dumps({"seed": seed, "index": index, "case": cd, **run_case(cd, progress=show)}, default=str))

@@ -56,7 +56,7 @@ def test_still_water_beside_baffles(wp, t):
         ref = RHO * G * (H - x[line, 1])
         err = np.abs(p[line] - ref) / ref
         assert line.sum() > 5 and err.max() <= 0.01, (x_line, err.max())
-    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+    assert int(sim.state.wall_contacts.numpy()[0]) == 0
 
 
 @pytest.mark.parametrize("baffle, key", [
@@ -184,8 +184,8 @@ def test_no_fluid_through_a_thin_plate_in_a_sloshing_run(wp):
         t = min(2.808, t + 0.1)
         sim.advance(t)
         x = sim.particles()["x"][:nf]
-        off = float(sim.solver.tank_offset.numpy()[0][0])
+        off = float(sim.state.tank_offset.numpy()[0][0])
         over |= x[:, 1] > 0.3
         crossed = ((x[:, 0] - off < 0.6) != side) & ~over
         assert not crossed.any(), (t, int(crossed.sum()))
-    assert int(sim.solver.wall_contacts.numpy()[2]) == 0
+    assert int(sim.state.wall_contacts.numpy()[2]) == 0

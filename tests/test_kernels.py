@@ -68,7 +68,7 @@ def test_gradient_of_linear_field(wp, correction):
     out = wp.zeros(m.n_fluid, dtype=wp.vec2, device="cpu")
     wp.launch(grad, dim=m.n_fluid, inputs=[so.particles(s), so.nl, m.params], outputs=[out], device="cpu")
     err = np.linalg.norm(out.numpy() - g_true, axis=1) / np.linalg.norm(g_true)
-    fs = readback.free_surface_flags(so) != 0
+    fs = readback.free_surface_flags(so, sim.state) != 0
     if correction:
         assert err.max() < 1e-3  # float32 round-off only, surface particles included
     else:
@@ -79,14 +79,14 @@ def test_free_surface_flags_on_block(wp):
     """div r < 1.6 flags the top row of a block of water (the walls support its other sides) and,
     of a free-standing column, its exposed side; never the bulk."""
     sim = _geometry(make_case())
-    fs = readback.free_surface_flags(sim.solver) != 0
+    fs = readback.free_surface_flags(sim.solver, sim.state) != 0
     dx = sim.model.dx
     y = sim.particles_init.x[: sim.model.n_fluid, 1]
     top = np.isclose(y, y.max())
     assert fs[top].all()
     assert not fs[~top].any()
     col = _geometry(make_case(fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.3]}]))
-    fs = readback.free_surface_flags(col.solver) != 0
+    fs = readback.free_surface_flags(col.solver, col.state) != 0
     x = col.particles_init.x[: col.model.n_fluid]
     exposed = np.isclose(x[:, 1], x[:, 1].max()) | np.isclose(x[:, 0], x[:, 0].max())
     assert fs[exposed].all()

@@ -45,7 +45,7 @@ def test_tank_frame_matches_inertial_frame(wp):
             sim.advance(float(t))
             rows.append(list(sim.probe_values().values()))
         result[frame] = np.array(rows)
-        assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+        assert int(sim.state.wall_contacts.numpy()[0]) == 0
     a, b = result["inertial"], result["tank"]
     swing = np.ptp(a[:, 0])
     assert swing > 100.0  # the sway is felt at the wall
@@ -95,7 +95,7 @@ def test_tank_that_starts_displaced(wp, tmp_path, kind):
     # every particle, fluid and wall alike, starts displaced by x(0)
     assert np.allclose(x0[:, 0] - rest[:, 0], a, atol=1e-6)
     assert np.allclose(x0[:, 1], rest[:, 1], atol=1e-6)
-    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+    assert int(sim.state.wall_contacts.numpy()[0]) == 0
     assert np.all(np.isfinite(p))
     _test_tank_that_starts_displaced_probes[kind] = p
     if len(_test_tank_that_starts_displaced_probes) == 2:
@@ -112,5 +112,5 @@ def test_tank_held_displaced_is_still(wp, tmp_path):
     rows = np.array([[0.0, 0.03], [1.0, 0.03]])
     sim, x0, nf, p = _run_displaced({"kind": "table"}, end=0.3, table_rows=rows, tmp_path=tmp_path)
     ref = _run_displaced({"kind": "none"}, end=0.3)[3]
-    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+    assert int(sim.state.wall_contacts.numpy()[0]) == 0
     assert np.abs(p - ref).max() <= 0.01 * ref.max()

@@ -39,7 +39,7 @@ def test_cg_operator_is_spd(wp):
     sim.solver.assemble_pressure(sim.state)
     rng = np.random.default_rng(1)
     n = sim.solver.system.n_rows
-    unknown = sim.solver.row_type.numpy()[:n] == 0
+    unknown = sim.state.row_type.numpy()[:n] == 0
     for _ in range(3):
         x, y = rng.standard_normal(n), rng.standard_normal(n)
         x[~unknown] = y[~unknown] = 0.0  # identity rows are decoupled
@@ -56,7 +56,7 @@ def test_solver_reaches_tolerance(wp, pressure):
     p = sim.state.p
     p.zero_()  # a cold start: the solver has all the work to do
     sim.solver.assemble_pressure(sim.state)
-    sim.solver.pressure.prepare(sim.state.x, sim.solver.row_type)
+    sim.solver.pressure.prepare(sim.state.x, sim.state.row_type)
     solver = sim.solver.pressure
     solver.solve(p[: sim.model.n_fluid])
     assert solver.converged and solver.iterations > 1
@@ -108,9 +108,9 @@ def test_multigrid_preconditioner_is_spd_and_cuts_iterations(wp):
     sim = _assembled("cg", preconditioner="multigrid")
     so = sim.solver
     so.assemble_pressure(sim.state)
-    so.pressure.prepare(sim.state.x, so.row_type)
+    so.pressure.prepare(sim.state.x, sim.state.row_type)
     n = so.system.n_rows
-    unknown = so.row_type.numpy()[:n] == 0
+    unknown = sim.state.row_type.numpy()[:n] == 0
     rng = np.random.default_rng(2)
     for _ in range(3):
         x, y = rng.standard_normal(n), rng.standard_normal(n)
@@ -123,7 +123,7 @@ def test_multigrid_preconditioner_is_spd_and_cuts_iterations(wp):
         sim = _assembled("cg", tol=1e-4, max_iterations=20000, preconditioner=pre, spacing=0.004)
         sim.state.p.zero_()
         sim.solver.assemble_pressure(sim.state)
-        sim.solver.pressure.prepare(sim.state.x, sim.solver.row_type)
+        sim.solver.pressure.prepare(sim.state.x, sim.state.row_type)
         sim.solver.pressure.solve(sim.state.p[: sim.model.n_fluid])
         assert sim.solver.pressure.converged
         iterations[pre] = sim.solver.pressure.iterations

@@ -47,7 +47,7 @@ def test_still_tank_stays_hydrostatic_and_still(wp, dx, closed):
     assert speed.max() < 0.01 * math.sqrt(G * H)
     # no particle crossed a wall (the fluid lattice starts dx/2 inside; allow a quarter spacing)
     assert x[:, 0].min() > 0.25 * dx and x[:, 0].max() < 0.8 - 0.25 * dx and x[:, 1].min() > 0.25 * dx
-    assert int(sim.solver.wall_contacts.numpy()[0]) == 0
+    assert int(sim.state.wall_contacts.numpy()[0]) == 0
     # the right wall's probes and the surface gauge
     probes = sim.probe_values()
     for k, f in enumerate(HEIGHTS):

@@ -9,24 +9,38 @@ import warp as wp
 
 from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
 from .kernels.common import NeighborList, SPHParams
+from .kernels.correction import N_CONTACTS
 from .kernels.neighbors import ThinPlate
 
 
 class State:
-    """Evolving particle data, ordered [fluid | wall | dummy].
+    """Evolving data of a simulation, newton-style: what a step reads and writes besides the Model's
+    constants and the Control's inputs; a checkpoint is a State plus the driver's counters.
 
-    Attributes:
+    Attributes (particles ordered [fluid | wall | dummy]):
         x: positions [m], shape (n,), vec2.
         v: velocities [m/s], shape (n,), vec2 (walls and dummies move with the tank).
         p: gauge pressure [Pa], shape (n,) (the next pressure solve's warm start).
-        t: simulated time [s] (host float; kernels read the solver's device copy).
+        row_type: each fluid and wall particle's row in the pressure equation of the last step
+            (kernels.common.ROW_*: unknown, free surface, wall above the surface), shape (n_rows,), int32.
+        tank_offset: the tank's displacement [m] in the solve frame, shape (1,), vec2.
+        wall_velocity: the walls' velocity [m/s] in the solve frame, shape (1,), vec2.
+        wall_force: g - the walls' acceleration [m/s^2] (Eq. 18's effective gravity), shape (1,), vec2.
+        wall_contacts: the wall backstop's counters since the start (slots correction.CONTACTS_*), int32.
+        t: simulated time [s] (host float; kernels read the Control's dt).
         step: steps taken.
     """
 
-    def __init__(self, x: np.ndarray, p: np.ndarray, device):
+    def __init__(self, x: np.ndarray, p: np.ndarray, device, n_rows: int | None = None,
+                 gravity: tuple[float, float] = (0.0, 0.0)):
         self.x = wp.array(x.astype(np.float32), dtype=wp.vec2, device=device)
         self.v = wp.zeros(len(x), dtype=wp.vec2, device=device)
         self.p = wp.array(p.astype(np.float32), dtype=float, device=device)
+        self.row_type = wp.zeros(len(x) if n_rows is None else n_rows, dtype=wp.int32, device=device)
+        self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=device)
+        self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=device)
+        self.wall_force = wp.array([wp.vec2(*gravity)], dtype=wp.vec2, device=device)
+        self.wall_contacts = wp.zeros(N_CONTACTS, dtype=wp.int32, device=device)
         self.t = 0.0
         self.step = 0
 
@@ -159,7 +173,7 @@ class Model:
         return max(nx, 1), max(ny, 1)
     def state(self) -> State:
         """A new State at the initial particle layout (hydrostatic warm-start pressure)."""
-        return State(self._initial.x, self._initial.p, self.device)
+        return State(self._initial.x, self._initial.p, self.device, self.n_rows, self.gravity)
 
 
 

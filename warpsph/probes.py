@@ -72,7 +72,7 @@ class ProbeSet:
 
     def sample(self, state, solver, offset=(0.0, 0.0)) -> list[float]:
         """Probe values now, one per column (a host read). solver: its hash grid must hold this state's
-        positions; force probes read its wall classification (row_type) of the last step.
+        positions; force probes read the state's wall classification (row_type) of its last step.
 
         offset: tank displacement [m] from its rest position (tank-frame probes move with it).
         """
@@ -83,7 +83,7 @@ class ProbeSet:
         if self._forces:
             self.group_force.zero_()
             wp.launch(kp.sum_wall_forces, dim=m.n_wall,
-                      inputs=[state.p, solver.row_type, m.wall_group, m.wall_face, solver.wall_force, m.params],
+                      inputs=[state.p, state.row_type, m.wall_group, m.wall_face, state.wall_force, m.params],
                       outputs=[self.group_force], device=d)
             per_group = self.group_force.numpy().astype(np.float64)
             for k in self._forces:

@@ -190,7 +190,7 @@ class Run:
     def _summary(self, status: str):
         sim, m = self.sim, self.sim.model
         wall = time.perf_counter() - self._t_start
-        contacts = sim.solver.wall_contacts.numpy()  # backstop: put back (all, inner fluid), into a solid
+        contacts = sim.state.wall_contacts.numpy()  # backstop: put back (all, inner fluid), into a solid
         summary = {
             "case": self.case.name,
             "source": self.source,

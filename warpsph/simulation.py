@@ -237,7 +237,7 @@ class Simulation:
         """Host copies: x [m] (n,2), v [m/s] (n,2), p [Pa] (n,), kind (n,), free_surface (n,) uint8."""
         d = self.state.numpy()
         fs = np.zeros(self.model.n, dtype=np.uint8)
-        fs[: self.model.n_fluid] = readback.free_surface_flags(self.solver) != 0
+        fs[: self.model.n_fluid] = readback.free_surface_flags(self.solver, self.state) != 0
         d["kind"] = self.model.kind_host
         d["free_surface"] = fs
         return d
@@ -250,7 +250,7 @@ class Simulation:
         scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
                    "unconverged_run": self.unconverged_run,
                    **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
-                              (int(c) for c in self.solver.wall_contacts.numpy()))),
+                              (int(c) for c in s.wall_contacts.numpy()))),
                    **{f"volume_{k}": v for k, v in self.volume.reference().items()},
                    **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
         return arrays, scalars
@@ -267,7 +267,7 @@ class Simulation:
         self.dt, self.max_speed = float(scalars["dt"]), float(scalars["max_speed"])
         self.unconverged_run = int(scalars["unconverged_run"])
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
-        self.solver.wall_contacts.assign(
+        s.wall_contacts.assign(
             np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0), scalars.get("wall_escapes", 0)],
                      dtype=np.int32))
         if "volume_s0" in scalars:  # measured from the run's own start

@@ -54,7 +54,6 @@ class ISPHSolver:
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
         self.corr = wp.zeros(n, dtype=wp.mat22, device=d)
         self.div_r = wp.zeros(n, dtype=float, device=d)
-        self.row_type = wp.zeros(rows, dtype=wp.int32, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
         self.x_new = wp.zeros(nf, dtype=wp.vec2, device=d)
@@ -64,23 +63,16 @@ class ISPHSolver:
         self.dt = ctl.dt  # the Control's: [s], (1,)
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
-        self.wall_force = wp.array([g], dtype=wp.vec2, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)  # solver/readback.py
-        self.tank_offset = wp.zeros(1, dtype=wp.vec2, device=d)  # tank displacement [m]
-        self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=d)  # walls' velocity in the solve frame [m/s]
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
         thin = {t.baffle for t in model.thin_plates}
         rects = np.array([r for b, r in enumerate(model.baffle_rectangles) if b not in thin],
                          dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
-        self.wall_contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device=d)  # slots CONTACTS_*
         self.nl = m.neighbor_list(self.nbr, self.nbr_count)
-        st = self.inputs = StepInputs()
-        st.dt, st.body_force, st.wall_force = self.dt, self.body_force, self.wall_force
-        st.tank_offset, st.wall_velocity = self.tank_offset, self.wall_velocity
         ts = self.tank_solids = correction.Tank()
         ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
-        self._particles = None  # (state, its Particles)
+        self._bundles = None  # (state, its Particles, its StepInputs)
         self.system = PPESystem(m, self.nl)
         self.preconditioner = resolve_preconditioner(cs.preconditioner, nf, d.is_cuda)
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
@@ -112,14 +104,28 @@ class ISPHSolver:
         if dim > 0:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
 
-    def particles(self, s: State) -> Particles:
-        """The Particles of state s (its x, v, p; the model's kinds and dummies' walls; this solver's
-        row types and B), built at the first use for s and kept while s holds the same arrays."""
-        c = self._particles
+    def _bundle(self, s: State):
+        """The Particles and StepInputs of state s, built at the first use for s and kept while s
+        holds the same arrays (a captured step keeps the arrays it was captured with)."""
+        c = self._bundles
         if c is None or c[0] is not s or c[1].x is not s.x or c[1].v is not s.v or c[1].p is not s.p:
             m = self.model
-            c = self._particles = (s, particles_struct(s.x, s.v, s.p, m.kind, self.row_type, m.dummy_wall, self.corr))
-        return c[1]
+            st = StepInputs()
+            st.dt, st.body_force, st.wall_force = self.dt, self.body_force, s.wall_force
+            st.tank_offset, st.wall_velocity = s.tank_offset, s.wall_velocity
+            pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr)
+            c = self._bundles = (s, pa, st)
+        return c
+
+    def particles(self, s: State) -> Particles:
+        """The Particles of state s (its x, v, p and row types; the model's kinds and dummies' walls;
+        this solver's B)."""
+        return self._bundle(s)[1]
+
+    def inputs(self, s: State) -> StepInputs:
+        """The StepInputs of state s (the Control's dt, this solver's body force, s's tank offset,
+        wall velocity and effective gravity)."""
+        return self._bundle(s)[2]
 
     # -- stages, in the order of the step ----------------------------------------------------
     def build_grid(self, s: State):
@@ -135,7 +141,7 @@ class ISPHSolver:
             self._launch(
                 neighbors.find_neighbors_sided,
                 m.n,
-                [self.grid.id, self.x3, m.side_tag, m.thin_plate_array, self.tank_offset, m.params],
+                [self.grid.id, self.x3, m.side_tag, m.thin_plate_array, s.tank_offset, m.params],
                 [self.nl, self.overflow],
             )
             return
@@ -144,16 +150,16 @@ class ISPHSolver:
     def compute_geometry(self, s: State):
         """Free surface (div r), submerged walls, then B over the neighbours that are not air."""
         m, nl = self.model, self.nl
-        self._launch(geometry.detect_free_surface, m.n_fluid, [s.x, nl, m.params], [self.div_r, self.row_type])
+        self._launch(geometry.detect_free_surface, m.n_fluid, [s.x, nl, m.params], [self.div_r, s.row_type])
         self._launch(
-            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, nl, self.inputs, m.params],
-            [self.row_type],
+            geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, nl, self.inputs(s), m.params],
+            [s.row_type],
         )
         self._launch(geometry.compute_correction, m.n, [self.particles(s), nl, m.params], [self.corr])
 
     def shift_particles(self, s: State):
         m = self.model
-        self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs, m.params],
+        self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs(s), m.params],
                      [self.dr, self.dv, self.dp])
         self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
 
@@ -161,8 +167,8 @@ class ISPHSolver:
         m, pa, nl = self.model, self.particles(s), self.nl
         if self.sps:
             self._launch(predictor.compute_eddy_viscosity, m.n_fluid, [pa, nl, m.params], [self.nu_t])
-        self._launch(predictor.predict_velocity, m.n_fluid, [pa, self.nu_t, nl, self.inputs, m.params], [self.v_star])
-        self._launch(boundary.wall_intermediate_velocity, m.n_wall, [pa, m.wall_normal, nl, self.inputs, m.params],
+        self._launch(predictor.predict_velocity, m.n_fluid, [pa, self.nu_t, nl, self.inputs(s), m.params], [self.v_star])
+        self._launch(boundary.wall_intermediate_velocity, m.n_wall, [pa, m.wall_normal, nl, self.inputs(s), m.params],
                      [self.v_star])
         self._launch(boundary.dummy_intermediate_velocity, m.n_dummy, [m.dummy_wall, m.params], [self.v_star])
 
@@ -171,13 +177,13 @@ class ISPHSolver:
         that walls and dummies follow the fluid within the step; ``ppe_log`` sums their iterations."""
         m = self.model
         p_fluid = self._fluid_pressure(s)
-        self._launch(boundary.zero_known_rows, m.n_fluid, [self.row_type], [p_fluid])
+        self._launch(boundary.zero_known_rows, m.n_fluid, [s.row_type], [p_fluid])
         self.update_surface_pressure(s)
         last = self.wall_iterations - 1
         for it in range(self.wall_iterations):
             if it == 0:
                 self.assemble_pressure(s)
-                self.pressure.prepare(s.x, self.row_type)
+                self.pressure.prepare(s.x, s.row_type)
             else:  # the operator is the same for every wall iteration: only the walls' part of b changes
                 self.add_known_pressures(s)
             self.pressure.start(p_fluid, self.wall_iteration_tolerance if it < last else None)
@@ -194,13 +200,13 @@ class ISPHSolver:
         if not self.surface_depth:
             return
         m = self.model
-        self._launch(free_surface.surface_pressure, m.n_fluid, [self.row_type, self.wall_force, m.params], [s.p])
+        self._launch(free_surface.surface_pressure, m.n_fluid, [s.row_type, s.wall_force, m.params], [s.p])
 
     def assemble_pressure(self, s: State):
         """The PPE for the fluid with the walls' current pressure (system: weights, diag, rhs)."""
         m = self.model
         self._launch(ppe.assemble_ppe, m.n_fluid,
-                     [self.particles(s), self.nl, self.v_star, self.inputs, self.kernel_sum_ref, m.params],
+                     [self.particles(s), self.nl, self.v_star, self.inputs(s), self.kernel_sum_ref, m.params],
                      [self.system.arrays])
         self.add_known_pressures(s)
 
@@ -209,35 +215,35 @@ class ISPHSolver:
         self._launch(ppe.add_known_pressures, self.model.n_fluid, [self.nl, s.p], [self.system.arrays])
 
     def correct(self, s: State):
-        m, pa, nl, st = self.model, self.particles(s), self.nl, self.inputs
+        m, pa, nl, st = self.model, self.particles(s), self.nl, self.inputs(s)
         self._launch(correction.correct_and_drift, m.n_fluid, [pa, nl, self.v_star, st, m.params], [s.v, self.x_new])
         if self.collide:
             self._launch(correction.collide_and_drift, m.n_fluid, [pa, nl, st, m.params],
                          [self.v_collided, self.x_new])
             wp.copy(s.v, self.v_collided, count=m.n_fluid)
-        self._launch(correction.keep_inside_tank, m.n_fluid, [self.row_type, st, self.tank_solids, m.params],
-                     [self.x_new, s.v, self.wall_contacts])
+        self._launch(correction.keep_inside_tank, m.n_fluid, [s.row_type, st, self.tank_solids, m.params],
+                     [self.x_new, s.v, s.wall_contacts])
         if m.thin_plates:
             self._launch(correction.keep_off_thin_plates, m.n_fluid,
-                         [s.x, self.row_type, st, self.tank_solids, m.params], [self.x_new, s.v, self.wall_contacts])
+                         [s.x, s.row_type, st, self.tank_solids, m.params], [self.x_new, s.v, s.wall_contacts])
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_boundary_pressure(self, s: State):
         """Submerged walls from the fluid (air walls: 0), then every dummy from its wall (Eq. 18)."""
         m = self.model
-        self._launch(boundary.extrapolate_wall_pressure, m.n_wall, [self.particles(s), self.nl, self.inputs, m.params],
+        self._launch(boundary.extrapolate_wall_pressure, m.n_wall, [self.particles(s), self.nl, self.inputs(s), m.params],
                      [s.p])
-        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.wall_force, m.params], [s.p])
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, s.wall_force, m.params], [s.p])
 
     def apply_tank_motion(self, s: State):
         m = self.model
         c = self.control
         self._launch(boundary.apply_tank_motion, m.n - m.n_fluid,
-                     [c.tank, wp.vec2(*m.gravity), c.tank_frame, m.params], [s.v, self.inputs])
+                     [c.tank, wp.vec2(*m.gravity), c.tank_frame, m.params], [s.v, self.inputs(s)])
 
     def move_boundary(self, s: State):
         m = self.model
-        self._launch(boundary.move_boundary, m.n - m.n_fluid, [self.boundary_x0, self.tank_offset, m.params], [s.x])
+        self._launch(boundary.move_boundary, m.n - m.n_fluid, [self.boundary_x0, s.tank_offset, m.params], [s.x])
 
     # -- the step -------------------------------------------------------------------------------
     def step(self, state_in: State, state_out: State, control: Control) -> None:

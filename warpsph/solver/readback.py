@@ -13,7 +13,7 @@ from ..model import State
 def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
     """Max speed [m/s], non-finite count, fluid outside the tank (+ margin [m], the tank displaced
     by offset [m]), max |p| [Pa], fluid particles with a fluid neighbour nearer than dx/4, and the
-    solver's counters (neighbour overflow, the wall backstop's contacts and escapes)."""
+    counters (the solver's neighbour overflow, the state's wall backstop contacts and escapes)."""
     m = solver.model
     solver.stats.zero_()
     lo = wp.vec2(offset - margin, -margin)
@@ -22,7 +22,7 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
     solver._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [solver.particles(s), solver.nl, m.params],
                    [solver.stats])
     st = solver.stats.numpy()
-    wc = solver.wall_contacts.numpy()
+    wc = s.wall_contacts.numpy()
     return {
         "max_speed": float(st[diagnostics.STAT_MAX_SPEED]),
         "nonfinite": int(st[diagnostics.STAT_NONFINITE]),
@@ -36,9 +36,10 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
     }
 
 
-def free_surface_flags(solver) -> np.ndarray:
-    """The fluid's free-surface flags (1 = free surface) from the last geometry pass, shape (n_fluid,)."""
-    return solver.row_type.numpy()[: solver.model.n_fluid]
+def free_surface_flags(solver, s: State) -> np.ndarray:
+    """The fluid's free-surface flags of state s (1 = free surface) from its last geometry pass,
+    shape (n_fluid,)."""
+    return s.row_type.numpy()[: solver.model.n_fluid]
 
 
 def neighbor_table(solver) -> np.ndarray:
