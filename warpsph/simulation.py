@@ -24,12 +24,10 @@ from .probes import ProbeSet
 from .control import Control
 from .solver import ISPHSolver, readback
 from .solver.stepper import Stepper
+from . import guards
+from .guards import Unstable  # noqa: F401 - the API's exception, where it always was
 
 CHUNK = 10  # steps between host reads
-
-
-class Unstable(Exception):
-    """A guard stopped the run; str() is the diagnosis."""
 
 
 class RestartRequested(Exception):
@@ -159,57 +157,13 @@ class Simulation:
             )
 
     def check_guards(self) -> dict:
-        """Read the reduced fluid statistics and stop the run on a failed guard."""
-        m = self.model
-        st = readback.fluid_stats(self.solver, self.state, margin=m.dx, offset=self.tank_offset())
+        """Read the reduced fluid statistics and stop the run on a failed guard (guards.check)."""
+        st = guards.check(self)
         self.max_speed = st["max_speed"]
-        if st["nonfinite"]:
-            self._trip(f"non-finite position, velocity or pressure in {st['nonfinite']} fluid particles", "nonfinite")
-        if st["max_speed"] > self.max_speed_guard:
-            self._trip(f"max speed {st['max_speed']:.3g} m/s above the guard {self.max_speed_guard:.3g} m/s", "speed")
-        allowed = self.case.guards.max_outside_fraction * m.n_fluid
-        if st["outside"] > allowed:
-            self._trip(f"{st['outside']} fluid particles left the tank (allowed {int(allowed)})", "outside")
-        collapsed = self.case.guards.max_collapsed_fraction * m.n_fluid
-        if st["collapsed"] > collapsed:
-            self._trip(f"particle clustering: {st['collapsed']} fluid particles have a neighbour nearer than dx/4 "
-                       f"(allowed {int(collapsed)}: guards.max_collapsed_fraction)", "collapsed")
-        if st["neighbor_overflow"]:
-            self._trip(
-                f"particle clustering: {st['neighbor_overflow']} particles had more than "
-                f"{m.params.max_neighbors} neighbours (particles.max_neighbors)"
-            )
         return st
 
-    def _where(self, what: str) -> str:
-        """Where the trouble is: the worst fluid particle for the guard that tripped (a host read)."""
-        d = self.state.numpy()
-        nf, m = self.model.n_fluid, self.model
-        x, v, p = d["x"][:nf], d["v"][:nf], d["p"][:nf]
-        if what == "nonfinite":
-            bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1) & np.isfinite(p))
-            i = int(np.argmax(bad))
-        elif what == "outside":
-            q = x[:, 0] - self.tank_offset()
-            out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx) | (x[:, 1] > m.tank_lid + m.dx)
-            i = int(np.argmax(out))
-        elif what == "collapsed":  # the fluid particle nearest to another, over its neighbour list
-            so, cap = self.solver, m.params.max_neighbors
-            nbr = readback.neighbor_table(so)[:nf]
-            count = so.nbr_count.numpy()[:nf]
-            xa = d["x"]
-            d2 = ((xa[nbr] - x[:, None, :]) ** 2).sum(-1)
-            d2[(np.arange(cap)[None, :] >= count[:, None]) | (nbr >= nf)] = np.inf
-            i = int(np.argmin(d2.min(axis=1)))
-        else:
-            i = int(np.nanargmax(np.linalg.norm(v, axis=1)))
-        return (f"; worst: fluid particle {i} at ({x[i, 0]:.4g}, {x[i, 1]:.4g}) m, "
-                f"v = ({v[i, 0]:.3g}, {v[i, 1]:.3g}) m/s, p = {p[i]:.4g} Pa")
-
     def _trip(self, why: str, what: str = ""):
-        where = self._where(what) if what else ""
-        self.diagnosis = f"t = {self.state.t:.6g} s, step {self.state.step}: {why}{where}"
-        raise Unstable(self.diagnosis)
+        guards.trip(self, why, what)
 
     # -- reading the state (host copies) ------------------------------------------------------
     def probe_values(self) -> dict:
