@@ -10,6 +10,7 @@ import warp as wp
 from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
 from .kernels.common import NeighborList, SPHParams
 from .kernels.correction import N_CONTACTS
+from .schema import resolve_preconditioner
 from .kernels.neighbors import ThinPlate
 
 
@@ -66,6 +67,8 @@ class Model:
             (kernels.neighbors.ThinPlate); wall_wet: 1 for a thin plate's wall past its free end
             (geometry.classify_walls), shape (n_wall,), int32.
         gravity: (gx, gy) [m/s^2].
+        preconditioner: CG's preconditioner, "jacobi" (the diagonal) or "multigrid", resolved from the
+            case's ("auto": by the fluid's size and the device).
     """
 
     def __init__(self, case, particles: ParticleSet, device):
@@ -135,6 +138,8 @@ class Model:
         else:  # each particle's list contiguous
             self.neighbor_strides = (cap, 1, 1)
         self.params = prm
+        # CG's preconditioner, resolved once: "auto" by the fluid's size and the device (schema.resolve_preconditioner)
+        self.preconditioner = resolve_preconditioner(case.solver.preconditioner, self.n_fluid, self.device.is_cuda)
 
     def neighbor_list(self, index, count) -> NeighborList:
         """The NeighborList around index (n * max_neighbors,) and count (n,), int32, in this model's

@@ -15,7 +15,6 @@ import warp as wp
 
 from ..kernels import boundary, correction, diagnostics, free_surface, geometry, neighbors, ppe, predictor, schedule, shifting
 from ..kernels.common import Particles, StepInputs, particles_struct
-from ..config import resolve_preconditioner
 from ..control import Control
 from ..model import Model, State
 from .pressure import PRESSURE_SOLVERS, PPESystem
@@ -74,7 +73,7 @@ class ISPHSolver:
         ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
         self._bundles = None  # (state, its Particles, its StepInputs)
         self.system = PPESystem(m, self.nl)
-        self.preconditioner = resolve_preconditioner(cs.preconditioner, nf, d.is_cuda)
+        self.preconditioner = m.preconditioner  # resolved once, by the Model
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
             self.system, cs.tolerance, cs.max_iterations, omega=cs.jacobi_omega, preconditioner=self.preconditioner
         )
