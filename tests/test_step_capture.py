@@ -81,3 +81,27 @@ def test_slot_major_neighbour_lists_give_the_same_step(wp):
         lists = [sorted(table[i, :count[i]]) for i in range(sim.model.n)]
         out[layout] = (b"".join(d[k].tobytes() for k in ("x", "v", "p")), list(sim.ppe_iterations), lists)
     assert sum(out["slot"][1]) > 0 and out["slot"] == out["particle"]
+
+
+def test_step_from_one_state_into_another(wp):
+    """newton's form, step(state_in, state_out, control): stepping from a State into another one gives
+    what stepping it in place gives, bit for bit, and leaves state_in as it was; a Control other than
+    the solver's own is refused (its arrays are bound into the solver at set-up)."""
+    import pytest
+
+    from warpsph.control import Control
+    from warpsph.simulation import Simulation
+
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.2, 0.3]}], particles={"spacing": 0.04})
+    a, b = Simulation(case, "cpu"), Simulation(case, "cpu")
+    dt = 5e-4
+    a.stepper.step(a.state, dt)  # in place
+    before = b.state.numpy()
+    out = b.model.state()
+    b.control.begin_chunk(dt)
+    b.solver.step(b.state, out, b.control)
+    for k in ("x", "v", "p"):
+        assert np.array_equal(out.numpy()[k], a.state.numpy()[k]), k
+        assert np.array_equal(b.state.numpy()[k], before[k]), k
+    with pytest.raises(ValueError, match="Control it was built with"):
+        b.solver.step(b.state, b.state, Control(b.device))
