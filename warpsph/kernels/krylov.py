@@ -189,6 +189,27 @@ def cg_matvec_dot(
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(dad)), offset=CG_PAP)
 
 
+@wp.func
+def cg_advance(
+    i: int,
+    scalars: wp.array(dtype=float),
+    d: wp.array(dtype=float),
+    ad: wp.array(dtype=float),
+    x: wp.array(dtype=float),
+    r: wp.array(dtype=float),
+):
+    """Row i of CG's update: x_i += alpha d_i, r_i -= alpha (A d)_i, alpha = r.z / d.Ad (0 when d.Ad
+    is not positive); returns the new r_i."""
+    pap = scalars[CG_PAP]
+    alpha = float(0.0)
+    if pap > 0.0:
+        alpha = scalars[CG_RZ] / pap
+    x[i] = x[i] + alpha * d[i]
+    r_i = r[i] - alpha * ad[i]
+    r[i] = r_i
+    return r_i
+
+
 @wp.kernel
 def cg_update_xr(
     system: PPEArrays,
@@ -204,20 +225,12 @@ def cg_update_xr(
     if solve.go[0] == 0:
         return
     i = wp.tid()
-    n = system.rows
-    diag = system.diag
     scalars = solve.scalars
     rz = float(0.0)
     rr = float(0.0)
-    if i < n:
-        pap = scalars[CG_PAP]
-        alpha = float(0.0)
-        if pap > 0.0:
-            alpha = scalars[CG_RZ] / pap
-        x[i] = x[i] + alpha * d[i]
-        r_i = r[i] - alpha * ad[i]
-        z_i = r_i / diag[i]
-        r[i] = r_i
+    if i < system.rows:
+        r_i = cg_advance(i, scalars, d, ad, x, r)
+        z_i = r_i / system.diag[i]
         z[i] = z_i
         rz = r_i * z_i
         rr = r_i * r_i
@@ -264,17 +277,10 @@ def cg_update_xr_residual(
     if solve.go[0] == 0:
         return
     i = wp.tid()
-    n = system.rows
     scalars = solve.scalars
     rr = float(0.0)
-    if i < n:
-        pap = scalars[CG_PAP]
-        alpha = float(0.0)
-        if pap > 0.0:
-            alpha = scalars[CG_RZ] / pap
-        x[i] = x[i] + alpha * d[i]
-        r_i = r[i] - alpha * ad[i]
-        r[i] = r_i
+    if i < system.rows:
+        r_i = cg_advance(i, scalars, d, ad, x, r)
         rr = r_i * r_i
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
 
