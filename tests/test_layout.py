@@ -66,3 +66,20 @@ def test_the_studies_commands_come_from_the_entry_point(monkeypatch):
 
     monkeypatch.setattr(cli, "_plugins", lambda: [register])
     assert {"study", "chart"} <= set(cli._parser()._subparsers._group_actions[0].choices)
+
+
+def test_without_the_studies_extra_the_core_runs_and_study_says_what_to_install(tmp_path):
+    """Dask made unimportable (as on an install with the viewer extra only): `warpsph check` works,
+    `warpsph study` stops with one line naming the extra (exit 2), no traceback."""
+    code = ("import sys; sys.modules['distributed'] = None; from warpsph.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    ok = subprocess.run([sys.executable, "-c", code, "check", os.path.join(ROOT, "cases", "still_tank.toml")],
+                        capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    st = subprocess.run([sys.executable, "-c", code, "study", os.path.join(ROOT, "cases", "paper"), "--spacing", "0.05",
+                         "--end", "0.1", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")],
+                        capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    lines = [x for x in st.stderr.splitlines() if "CUDA" not in x]
+    assert st.returncode == 2 and lines == [
+        'warpsph: warpsph study needs distributed (the studies extra): python3 -m pip install -e ".[studies]"'], st.stderr

@@ -58,7 +58,13 @@ def _plugins():
     """The ``register(subparsers)`` functions of the installed ``warpsph.commands`` entry points."""
     from importlib.metadata import entry_points
 
-    return [ep.load() for ep in sorted(entry_points(group="warpsph.commands"), key=lambda e: e.name)]
+    found = []
+    for ep in sorted(entry_points(group="warpsph.commands"), key=lambda e: e.name):
+        try:
+            found.append(ep.load())
+        except Exception as err:  # noqa: BLE001 - a broken tool must not take `warpsph run` down with it
+            print(f"warpsph: the commands of {ep.value} are left out ({type(err).__name__}: {err})", file=sys.stderr)
+    return found
 
 
 def _view_args(p, flag=None, help_text=None):

@@ -43,13 +43,22 @@ def register(sub) -> None:
 
 
 def _guarded(handler):
-    """A --scheduler nobody answers at is bad input too: one line, exit 2 (the core prints it)."""
+    """A --scheduler nobody answers at, or the studies extra missing, is bad input too: one line,
+    exit 2 (the core prints it)."""
     def run(args) -> int:
         try:
             return handler(args)
         except SchedulerUnreachable as err:
             raise CaseError(str(err)) from None
+        except ModuleNotFoundError as err:  # the studies extra is not installed: say which, on one line
+            if (err.name or "").split(".")[0] not in STUDIES_EXTRA:
+                raise
+            raise CaseError(f"warpsph {args.command} needs {err.name} (the studies extra): "
+                            'python3 -m pip install -e ".[studies]"') from None
     return run
+
+
+STUDIES_EXTRA = ("distributed", "dask", "matplotlib")  # pyproject.toml's studies extra
 
 
 def _study(args) -> int:
