@@ -24,6 +24,7 @@
 # checkpoints every period, so a call cut by STUDY_S is taken up by the next call on the warm machine.
 # `random` (RANDOM_S, default 500 s): RANDOM_COUNT random cases of tests/random_cases.py, the defaults untouched
 # (benchmarks/random_batch.py), one record line each in random_batch.jsonl.
+# `front` (FRONT_S, default 300 s): the dam-break front at a/40, a/80, a/160 and cfl 0.4, 0.2, 0.1.
 # `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
 # rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
@@ -104,6 +105,12 @@ elif [ "$mode" = random ]; then
   (cd "$R/.devnew" && timeout "${RANDOM_S:-500}" python3 -m benchmarks.random_batch --device "$DEV" --count "${RANDOM_COUNT:-50}" \
      --jobs "${RANDOM_JOBS:-1}" --out "$O/random_batch.jsonl" ${RANDOM_SET:-}) > "$O/random_log.txt" 2>&1
   echo "rc=$?" >> "$O/random_log.txt"
+elif [ "$mode" = front ]; then
+  # the dam-break front against dt and dx (benchmarks/front_convergence.py): a/40, a/80, a/160 at cfl 0.4, 0.2, 0.1
+  (cd "$R/.devnew" && timeout "${FRONT_S:-300}" python3 -m benchmarks.front_convergence --device "$DEV" \
+     --spacings ${FRONT_DX:-0.00365 0.001825 0.0009125} --cfls 0.4 0.2 0.1 --min-neighbors 0 2 3 \
+     --out "$O/front_convergence.json") > "$O/front_log.txt" 2>&1
+  echo "rc=$?" >> "$O/front_log.txt"
 elif [ "$mode" = 4m ]; then
   b step_sloshing_4M_ramp .devnew 70 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
     --set motion.ramp=1.404 --label "4M, smooth start"

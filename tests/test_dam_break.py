@@ -6,11 +6,13 @@ over T in [0.8, 2.7] on the same idealised problem: data/splishsplash-dfsph-dam-
 front that converges: cfl 0.1 against 0.4 within 3 % over K&O's points with T in [0.8, 2.7]
 (and a/40 against a/80 within 2 %, measured in docs/time_step.md, too long for the suite).
 
-Known failure (strict xfail, so that a fix shows up): it does not converge in dt (measured at a/40,
-CPU, 2026-12-15: the front at T = 2.3 is 2.96 a at cfl 0.4, 3.11 a at 0.2, 3.52 a at 0.1;
-docs/time_step.md): at small dt the toe sheds particles upwards and the probe reads the lead one
-(12.7 spacings above the bottom at T = 2.3, cfl 0.1); the connected water's edge converges to 2 %. Test size a/20: cfl 0.1 runs +1.8, +3.8, +6.7 and +2.9 % ahead of cfl 0.4 at
-K&O's points T = 0.77 .. 2.72 (measured 2026-12-15, CPU).
+Known failure (strict xfail, so that a fix shows up): it does not converge in dt. Measured at a/40
+(the test's size, CPU, 2026-12-20, `python -m benchmarks.front_convergence`), the front probe
+(`min_neighbors = 2`: the water's edge, spray shed ahead of it not read) at K&O's T = 1.15, 1.54,
+1.94, 2.32: 1.646, 2.026, 2.479, 2.990 a at cfl 0.4 and 1.650, 2.034, 2.629, 3.271 a at cfl 0.1
+(+0.2, +0.4, +6.1, +9.4 %); the largest x of any particle (`min_neighbors = 0`) +19.5 % at T = 2.32.
+A connected sheet, not only spray, runs ahead at the small step. (At a/20 the water's edge agrees
+to 2.8 %: the coarse size hides it, so the test runs at a/40, about 80 s.)
 """
 
 import os
@@ -33,7 +35,7 @@ def _front(cfl: float, t_end: float):
     from warpsph.simulation import Simulation
 
     case = load_case(os.path.join(ROOT, "cases", "dam_break.toml"),
-                     ["particles.spacing=0.0073", "output.snapshots=false", f"time.cfl={cfl}"])
+                     ["particles.spacing=0.00365", "output.snapshots=false", f"time.cfl={cfl}"])
     sim = Simulation(case, "cpu")
     ts = np.arange(0.0, t_end + 1e-9, 0.005)
     fronts = []
@@ -43,8 +45,8 @@ def _front(cfl: float, t_end: float):
     return ts * np.sqrt(2 * G / A), np.array(fronts) / A
 
 
-@pytest.mark.xfail(strict=True, reason="the front moves ahead as dt falls (a/40: T = 2.3 at 2.96 a, cfl 0.4; "
-                   "3.52 a, cfl 0.1): docs/time_step.md")
+@pytest.mark.xfail(strict=True, reason="the water's edge moves ahead as dt falls (a/40: T = 2.32 at 2.99 a, "
+                   "cfl 0.4; 3.27 a, cfl 0.1): docs/time_step.md")
 def test_front_converges_as_the_time_step_falls(wp):
     ref = _ko()
     sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)

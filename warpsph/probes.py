@@ -3,7 +3,8 @@
 Kinds: ``pressure`` (gauge pressure [Pa] at a point fixed to the tank, NaN with no fluid near it),
 ``wave_gauge`` (free-surface height [m] on a vertical line at x: the highest point where the fluid's
 kernel sum crosses 1/2, so spray and lone drops above the surface are not read; NaN where dry),
-``front`` (the leading edge [m]: largest x reached by fluid, or smallest for ``direction = "-x"``) and
+``front`` (the water's leading edge [m]: the largest x of a fluid particle with at least ``min_neighbors``
+fluid particles within 1.5 dx, or the smallest for ``direction = "-x"``) and
 ``force`` (the fluid's pressure force on a wall group [N/m, per unit depth]: two columns
 ``<name>_fx``, ``<name>_fy``; the sum over the group's submerged wall particles of -p_w a_w, a_w the
 wall particle's wetted lattice faces as an area vector into the fluid, dx n_w on a flat wall).
@@ -104,7 +105,8 @@ class ProbeSet:
         for k in self._fronts:
             sign = -1.0 if self.probes[k].direction == "-x" else 1.0
             self.front.fill_(-np.inf)
-            wp.launch(kp.sample_front, dim=m.n_fluid, inputs=[state.x, off, sign, m.params],
+            wp.launch(kp.sample_front, dim=m.n_fluid,
+                      inputs=[solver.grid.id, state.x, off, sign, int(self.probes[k].min_neighbors), m.params],
                       outputs=[self.front], device=d)
             out[k] = sign * float(self.front.numpy()[0])
         row = []

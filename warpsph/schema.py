@@ -147,8 +147,10 @@ class WaveGauge(_Probe, tag="wave_gauge"):
 
 
 class FrontProbe(_Probe, tag="front"):
-    """[[probes]] kind="front": the leading edge of the fluid [m] (its largest x, plus dx/2: the dam break)."""
+    """[[probes]] kind="front": the leading edge of the water [m] (the largest x of a fluid particle with
+    enough fluid neighbours, plus dx/2: the dam break's surge front, not the spray ahead of it)."""
     direction: Annotated[Literal["+x", "-x"], Meta(description="`\"+x\"` or `\"-x\"`: the way the front travels")] = "+x"
+    min_neighbors: Annotated[int, Meta(ge=0, description="a fluid particle counts only with at least this many fluid particles within 1.5 spacings (the water's edge: a lone particle, a pair or the last particle of a one-row film shed ahead of it is not read); 0: every fluid particle")] = 2
 
 
 class ForceProbe(_Probe, tag="force"):

@@ -89,16 +89,29 @@ def sample_fluid_fraction(
 
 @wp.kernel
 def sample_front(
+    grid: wp.uint64,
     x: wp.array(dtype=wp.vec2),
     offset: wp.vec2,
     direction: float,
+    min_neighbors: int,
     params: SPHParams,
     # outputs
     front: wp.array(dtype=float),
 ):
-    """Leading edge: max over fluid of direction * x (+ dx/2) [m], tank frame; front[0] preset to -inf."""
+    """Leading edge of the water [m], tank frame: max of direction * x (+ dx/2) over the fluid particles
+    with at least min_neighbors other fluid particles within 1.5 dx (0: every fluid particle), so
+    that drops and spray shed ahead of the water's edge are not read; front[0] preset to -inf.
+    Launch over n_fluid; grid holds x (n,) [m]."""
     i = wp.tid()
-    wp.atomic_max(front, 0, direction * (x[i][0] - offset[0]) + 0.5 * params.dx)
+    x_i = x[i]
+    count = int(0)
+    if min_neighbors > 0:
+        reach = 1.5 * params.dx
+        for j in wp.hash_grid_query(grid, wp.vec3(x_i[0], x_i[1], 0.0), reach):
+            if j < params.n_fluid and j != i and wp.length(x_i - x[j]) < reach:
+                count += 1
+    if count >= min_neighbors:
+        wp.atomic_max(front, 0, direction * (x_i[0] - offset[0]) + 0.5 * params.dx)
 
 
 @wp.kernel
