@@ -1,7 +1,7 @@
 """Does the dam-break front converge in dt and dx? The front probe's reading at K&O's times.
 
     python -m benchmarks.front_convergence [--spacings 0.0073 0.00365] [--cfls 0.4 0.2 0.1]
-        [--min-neighbors 0 2 3] [--device cpu] [--out benchmarks/results/front_convergence_cpu.json]
+        [--min-neighbors 0 2 3] [--set KEY=VALUE ...] [--device cpu] [--out benchmarks/results/front_convergence_cpu.json]
 
 Runs `cases/dam_break.toml` (its settings, SPS) at each spacing and Courant number to T = 2.75 with
 one front probe per `min_neighbors` value (0: the largest x of any fluid particle; k > 0: of a particle
@@ -29,7 +29,7 @@ def ko_times() -> np.ndarray:
     return ref[(ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)]
 
 
-def run(spacing: float, cfl: float, ks: list[int], device: str) -> dict:
+def run(spacing: float, cfl: float, ks: list[int], device: str, sets: tuple = ()) -> dict:
     import msgspec
 
     from warpsph.config import load_case
@@ -37,7 +37,7 @@ def run(spacing: float, cfl: float, ks: list[int], device: str) -> dict:
     from warpsph.simulation import Simulation, Unstable
 
     case = load_case(os.path.join(ROOT, "cases", "dam_break.toml"),
-                     [f"particles.spacing={spacing}", "output.snapshots=false", f"time.cfl={cfl}"])
+                     [f"particles.spacing={spacing}", "output.snapshots=false", f"time.cfl={cfl}", *sets])
     case = msgspec.structs.replace(case, probes=[FrontProbe(name=f"front_k{k}", min_neighbors=k) for k in ks])
     sim = Simulation(case, device)
     t_end = 2.75 / np.sqrt(2 * G / A)
@@ -88,6 +88,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cfls", type=float, nargs="+", default=[0.4, 0.2, 0.1])
     ap.add_argument("--min-neighbors", type=int, nargs="+", default=[0, 2, 3])
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case key for every run")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     import warp as wp
@@ -102,7 +103,7 @@ def main(argv=None) -> int:
     records = []
     for dx in a.spacings:
         for cfl in a.cfls:
-            r = run(dx, cfl, a.min_neighbors, a.device)
+            r = run(dx, cfl, a.min_neighbors, a.device, tuple(a.set))
             records.append(r)
             for k in a.min_neighbors:
                 print(f"dx={dx} cfl={cfl} k={k} n={r['n_fluid']} {r['status']} {r['wall_s']:.0f} s:",
@@ -124,7 +125,7 @@ def _write(path, records, a, code, crit=None):
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w") as f:
         json.dump({"device": a.device, "device_name": dev.name if not dev.is_cpu else "cpu", "code": code,
-                   "criteria": crit, "records": records}, f)
+                   "sets": a.set, "criteria": crit, "records": records}, f)
 
 
 if __name__ == "__main__":
