@@ -35,6 +35,20 @@ class SolveControl:
     go: wp.array(dtype=wp.int32)
 
 
+@wp.struct
+class CGVectors:
+    """CG's vectors over the fluid rows, each (n_fluid,) (solver.pressure.PressureSolver allocates
+    them once; x is the solve's pressure, set at its start): x the iterate [Pa], r = b - A x the
+    residual [Pa/m^2], z = M^-1 r [Pa], d the search direction [Pa], ad = A d [Pa/m^2] (A x at
+    the start)."""
+
+    x: wp.array(dtype=float)
+    r: wp.array(dtype=float)
+    z: wp.array(dtype=float)
+    d: wp.array(dtype=float)
+    ad: wp.array(dtype=float)
+
+
 @wp.func
 def row_coupling(i: int, x: wp.array(dtype=float), weight: wp.array(dtype=float), nl: NeighborList):
     """sum_j a_ij x_j over the unknown neighbours of row i."""
@@ -44,6 +58,48 @@ def row_coupling(i: int, x: wp.array(dtype=float), weight: wp.array(dtype=float)
         if w > 0.0:  # an unknown neighbour (known ones are stored negative)
             s += w * x[neighbor(nl, i, k)]
     return s
+
+
+@wp.func
+def row_product(i: int, x: wp.array(dtype=float), system: PPEArrays, nl: NeighborList):
+    """(A x)_i = A_ii x_i - sum_j a_ij x_j [Pa/m^2] for x [Pa] over the fluid rows."""
+    return system.diag[i] * x[i] - row_coupling(i, x, system.weight, nl)
+
+
+# -- the reductions: each block sums its threads' terms in shared memory (wp.tile_sum) and adds the
+# block's sum with one atomic, instead of one same-address atomic a row (which the GPU serialises).
+# Those kernels take the row count n and are launched over whole blocks; on the CPU a block is one
+# thread and the sums run in row order, as before.
+REDUCE_BLOCK = 256  # threads a block on CUDA
+
+
+def reduce_dim(n: int) -> int:
+    """Launch size of a reducing kernel over n rows: whole blocks of REDUCE_BLOCK."""
+    return -(-n // REDUCE_BLOCK) * REDUCE_BLOCK
+
+
+@wp.func
+def add_block_sum(solve: SolveControl, slot: int, term: float):
+    """solve.scalars[slot] += the sum of every thread's term over the block (one atomic a block).
+    Every thread of the block must reach it (no early return before)."""
+    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(term)), offset=slot)
+
+
+@wp.func
+def go_on(solve: SolveControl, capped: bool):
+    """One thread, at the end of a round: go on (go[0] = 1) unless r.r <= tol^2 b.b (CG_TARGET) or
+    capped (the iteration limit); files the count (SOLVE_ITERATIONS) and, going on, zeroes r.r for
+    the next round's sum."""
+    scalars = solve.scalars
+    go = solve.go
+    more = int(1)
+    if scalars[CG_RR] <= scalars[CG_TARGET] or capped:
+        more = 0
+    go[0] = more
+    scalars[SOLVE_ITERATIONS] = float(solve.iters[0])
+    if more != 0:
+        scalars[CG_RR] = 0.0
 
 
 @wp.kernel
@@ -59,8 +115,7 @@ def ppe_matvec(
 ):
     """z = alpha A x + beta y (Warp's LinearOperator convention), rows i < n_fluid; x, y, z: (n_fluid,)."""
     i = wp.tid()
-    s = system.diag[i] * x[i] - row_coupling(i, x, system.weight, nl)
-    r = alpha * s
+    r = alpha * row_product(i, x, system, nl)
     if beta != 0.0:
         r += beta * y[i]
     z[i] = r
@@ -90,8 +145,7 @@ def jacobi_sweep(
         r = s - diag[i] * p_i
         rr = r * r
         p_out[i] = p_i + omega * r / diag[i]
-    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=slot)
+    add_block_sum(solve, slot, rr)
 
 
 @wp.kernel
@@ -102,110 +156,96 @@ def jacobi_finish_pair(
 ):
     """One thread, after two sweeps: count them, stop on |r|^2 <= tol^2 |b|^2 (residual of the second
     sweep's input) or max_iterations."""
-    scalars = solve.scalars
     iters = solve.iters
-    go = solve.go
-    if go[0] == 0:
+    if solve.go[0] == 0:
         return
     iters[0] = iters[0] + 2
-    more = int(1)
-    if scalars[CG_RR] <= scalars[CG_TARGET] or iters[0] >= max_iterations:
-        more = 0
-    go[0] = more
-    scalars[SOLVE_ITERATIONS] = float(iters[0])
-    scalars[JACOBI_RR_FIRST] = 0.0
-    if more != 0:
-        scalars[CG_RR] = 0.0
-
-
-# -- the reductions: each block sums its threads' terms in shared memory (wp.tile_sum) and adds the
-# block's sum with one atomic, instead of one same-address atomic a row (which the GPU serialises).
-# Those kernels take the row count n and are launched over whole blocks; on the CPU a block is one
-# thread and the sums run in row order, as before.
-REDUCE_BLOCK = 256  # threads a block on CUDA
-
-
-def reduce_dim(n: int) -> int:
-    """Launch size of a reducing kernel over n rows: whole blocks of REDUCE_BLOCK."""
-    return -(-n // REDUCE_BLOCK) * REDUCE_BLOCK
+    solve.scalars[JACOBI_RR_FIRST] = 0.0
+    go_on(solve, iters[0] >= max_iterations)
 
 
 # -- preconditioned conjugate gradients, with the scalars on the device (SolveControl) -------------
 
 
+@wp.func
+def diagonal_step(i: int, r_i: float, system: PPEArrays, cg: CGVectors):
+    """z_i = r_i / A_ii, the diagonal preconditioner's row [Pa]; returns it."""
+    z_i = r_i / system.diag[i]
+    cg.z[i] = z_i
+    return z_i
+
+
+@wp.func
+def add_residual_sums(solve: SolveControl, rr: float, diagonal: int, rz_slot: int, rz: float):
+    """The block sums of a new residual: r.r into CG_RR and, with the diagonal preconditioner
+    (diagonal != 0: the kernel gave z), r.z into rz_slot."""
+    add_block_sum(solve, CG_RR, rr)
+    if diagonal != 0:
+        add_block_sum(solve, rz_slot, rz)
+
+
 @wp.kernel
 def cg_start(
     system: PPEArrays,
-    ax: wp.array(dtype=float),
+    diagonal: int,
     # outputs
-    r: wp.array(dtype=float),
-    z: wp.array(dtype=float),
-    d: wp.array(dtype=float),
+    cg: CGVectors,
     solve: SolveControl,
 ):
-    """r = b - A x, z = M^-1 r, d = z for rows i < system.rows; accumulates r.z, r.r and b.b (scalars
-    zeroed first). Launched over whole blocks (``reduce_dim``): every thread reaches the block sums."""
+    """r = b - A x (A x in cg.ad) for rows i < system.rows; accumulates r.r and b.b (scalars zeroed
+    first); with diagonal != 0 (the diagonal preconditioner) also z = M^-1 r, d = z and r.z (other
+    preconditioners give those after it). Launched over whole blocks (``reduce_dim``): every thread
+    reaches the block sums."""
     i = wp.tid()
-    n = system.rows
-    diag = system.diag
     rhs = system.rhs
-    scalars = solve.scalars
     rz = float(0.0)
     rr = float(0.0)
     bb = float(0.0)
-    if i < n:
-        r_i = rhs[i] - ax[i]
-        z_i = r_i / diag[i]
-        r[i] = r_i
-        z[i] = z_i
-        d[i] = z_i
-        rz = r_i * z_i
+    if i < system.rows:
+        r_i = rhs[i] - cg.ad[i]
+        cg.r[i] = r_i
         rr = r_i * r_i
         bb = rhs[i] * rhs[i]
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=CG_RZ)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=CG_BB)
+        if diagonal != 0:
+            z_i = diagonal_step(i, r_i, system, cg)
+            cg.d[i] = z_i
+            rz = r_i * z_i
+    add_residual_sums(solve, rr, diagonal, CG_RZ, rz)
+    add_block_sum(solve, CG_BB, bb)
 
 
 @wp.kernel
 def cg_matvec_dot(
     system: PPEArrays,
     nl: NeighborList,
-    d: wp.array(dtype=float),
     # outputs
-    ad: wp.array(dtype=float),
+    cg: CGVectors,
     solve: SolveControl,
 ):
-    """ad = A d and scalars[CG_PAP] += d.Ad (rows i < system.rows; whole blocks, one atomic a block)."""
+    """cg.ad = A d and scalars[CG_PAP] += d.Ad (rows i < system.rows; whole blocks, one atomic a block)."""
     if solve.go[0] == 0:
         return
     i = wp.tid()
     dad = float(0.0)
     if i < system.rows:
-        a = system.diag[i] * d[i] - row_coupling(i, d, system.weight, nl)
-        ad[i] = a
-        dad = d[i] * a
-    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(dad)), offset=CG_PAP)
+        a = row_product(i, cg.d, system, nl)
+        cg.ad[i] = a
+        dad = cg.d[i] * a
+    add_block_sum(solve, CG_PAP, dad)
 
 
 @wp.func
-def cg_advance(
-    i: int,
-    scalars: wp.array(dtype=float),
-    d: wp.array(dtype=float),
-    ad: wp.array(dtype=float),
-    x: wp.array(dtype=float),
-    r: wp.array(dtype=float),
-):
+def cg_advance(i: int, scalars: wp.array(dtype=float), cg: CGVectors):
     """Row i of CG's update: x_i += alpha d_i, r_i -= alpha (A d)_i, alpha = r.z / d.Ad (0 when d.Ad
     is not positive); returns the new r_i."""
     pap = scalars[CG_PAP]
     alpha = float(0.0)
     if pap > 0.0:
         alpha = scalars[CG_RZ] / pap
-    x[i] = x[i] + alpha * d[i]
-    r_i = r[i] - alpha * ad[i]
+    x = cg.x
+    r = cg.r
+    x[i] = x[i] + alpha * cg.d[i]
+    r_i = r[i] - alpha * cg.ad[i]
     r[i] = r_i
     return r_i
 
@@ -213,94 +253,42 @@ def cg_advance(
 @wp.kernel
 def cg_update_xr(
     system: PPEArrays,
-    d: wp.array(dtype=float),
-    ad: wp.array(dtype=float),
+    diagonal: int,
     # outputs
-    x: wp.array(dtype=float),
-    r: wp.array(dtype=float),
-    z: wp.array(dtype=float),
+    cg: CGVectors,
     solve: SolveControl,
 ):
-    """alpha = r.z / d.Ad; x += alpha d; r -= alpha Ad; z = M^-1 r; accumulates the new r.z and r.r."""
+    """alpha = r.z / d.Ad; x += alpha d; r -= alpha Ad; accumulates the new r.r and, with diagonal != 0
+    (the diagonal preconditioner), z = M^-1 r and the new r.z (other preconditioners give those after it)."""
     if solve.go[0] == 0:
         return
     i = wp.tid()
-    scalars = solve.scalars
     rz = float(0.0)
     rr = float(0.0)
     if i < system.rows:
-        r_i = cg_advance(i, scalars, d, ad, x, r)
-        z_i = r_i / system.diag[i]
-        z[i] = z_i
-        rz = r_i * z_i
+        r_i = cg_advance(i, solve.scalars, cg)
         rr = r_i * r_i
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=CG_RZ_NEW)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
-
-
-@wp.kernel
-def cg_start_residual(
-    system: PPEArrays,
-    ax: wp.array(dtype=float),
-    # outputs
-    r: wp.array(dtype=float),
-    solve: SolveControl,
-):
-    """r = b - A x; accumulates r.r and b.b (a preconditioner other than the diagonal then gives z)."""
-    i = wp.tid()
-    n = system.rows
-    rhs = system.rhs
-    scalars = solve.scalars
-    rr = float(0.0)
-    bb = float(0.0)
-    if i < n:
-        r_i = rhs[i] - ax[i]
-        r[i] = r_i
-        rr = r_i * r_i
-        bb = rhs[i] * rhs[i]
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=CG_BB)
-
-
-@wp.kernel
-def cg_update_xr_residual(
-    system: PPEArrays,
-    d: wp.array(dtype=float),
-    ad: wp.array(dtype=float),
-    # outputs
-    x: wp.array(dtype=float),
-    r: wp.array(dtype=float),
-    solve: SolveControl,
-):
-    """cg_update_xr without z: x += alpha d; r -= alpha Ad; accumulates r.r (the preconditioner then
-    gives z and the new r.z)."""
-    if solve.go[0] == 0:
-        return
-    i = wp.tid()
-    scalars = solve.scalars
-    rr = float(0.0)
-    if i < system.rows:
-        r_i = cg_advance(i, scalars, d, ad, x, r)
-        rr = r_i * r_i
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=CG_RR)
+        if diagonal != 0:
+            rz = r_i * diagonal_step(i, r_i, system, cg)
+    add_residual_sums(solve, rr, diagonal, CG_RZ_NEW, rz)
 
 
 @wp.kernel
 def cg_update_d(
-    z: wp.array(dtype=float),
     solve: SolveControl,
     # outputs
-    d: wp.array(dtype=float),
+    cg: CGVectors,
 ):
     """d = z + beta d, beta = r.z_new / r.z."""
     if solve.go[0] == 0:
         return
     i = wp.tid()
     scalars = solve.scalars
+    d = cg.d
     beta = float(0.0)
     if scalars[CG_RZ] > 0.0:
         beta = scalars[CG_RZ_NEW] / scalars[CG_RZ]
-    d[i] = z[i] + beta * d[i]
+    d[i] = cg.z[i] + beta * d[i]
 
 
 @wp.kernel
@@ -312,20 +300,13 @@ def cg_finish_iteration(
     """One thread: rotate r.z, test |r|^2 <= tol^2 |b|^2, count, and zero the accumulators."""
     scalars = solve.scalars
     iters = solve.iters
-    go = solve.go
-    if go[0] == 0:
+    if solve.go[0] == 0:
         return
     iters[0] = iters[0] + 1
     scalars[CG_RZ] = scalars[CG_RZ_NEW]
-    more = int(1)
-    if scalars[CG_RR] <= scalars[CG_TARGET] or iters[0] >= max_iterations:
-        more = 0
-    go[0] = more
-    scalars[SOLVE_ITERATIONS] = float(iters[0])
     scalars[CG_PAP] = 0.0
     scalars[CG_RZ_NEW] = 0.0
-    if more != 0:
-        scalars[CG_RR] = 0.0
+    go_on(solve, iters[0] >= max_iterations)
 
 
 @wp.kernel
@@ -337,14 +318,6 @@ def cg_set_target(
 ):
     """One thread, after cg_start: the stopping threshold and whether to iterate at all."""
     scalars = solve.scalars
-    iters = solve.iters
-    go = solve.go
     scalars[CG_TARGET] = tol_sq * scalars[CG_BB]
-    iters[0] = 0
-    more = int(1)
-    if scalars[CG_RR] <= scalars[CG_TARGET] or max_iterations <= 0:
-        more = 0
-    go[0] = more
-    scalars[SOLVE_ITERATIONS] = float(iters[0])
-    if more != 0:
-        scalars[CG_RR] = 0.0
+    solve.iters[0] = 0
+    go_on(solve, max_iterations <= 0)

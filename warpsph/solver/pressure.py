@@ -71,6 +71,8 @@ class PressureSolver:
         self.z = wp.zeros(n, dtype=float, device=d)  # preconditioned residual (scratch for Jacobi)
         self.d = wp.zeros(n, dtype=float, device=d)  # search direction (scratch for Jacobi)
         self.ad = wp.zeros(n, dtype=float, device=d)  # A d (A p at the start)
+        v = self.vectors = krylov.CGVectors()  # the four above and the solve's p (start), the kernels' argument
+        v.r, v.z, v.d, v.ad = self.r, self.z, self.d, self.ad
         self.scalars = wp.zeros(krylov.N_SOLVER_SCALARS, dtype=float, device=d)  # slots: krylov.CG_*, ...
         self.iters = wp.zeros(1, dtype=wp.int32, device=d)
         self.go = wp.zeros(1, dtype=wp.int32, device=d)
@@ -85,18 +87,23 @@ class PressureSolver:
         """After assembly, before start(): set up what the solve needs beyond the system (nothing here).
         x: positions [m], shape (n,); row_type: shape (n_rows,)."""
 
+    def _diagonal(self) -> int:
+        """1 where M is the diagonal (the kernels give z = M^-1 r), 0 where a preconditioner gives z."""
+        return 1
+
     def _start_residual(self, n: int) -> None:
-        """r = b - A p (A p in ``ad``), z = M^-1 r, d = z and the scalars r.z, r.r, b.b (diagonal M)."""
+        """r = b - A p (A p in ``ad``) and the scalars r.r, b.b; with the diagonal M also z = M^-1 r, d = z
+        and r.z."""
         s = self.system
-        wp.launch(krylov.cg_start, dim=krylov.reduce_dim(n), inputs=[s.arrays, self.ad],
-                  outputs=[self.r, self.z, self.d, self.control], device=s.device, block_dim=krylov.REDUCE_BLOCK)
+        wp.launch(krylov.cg_start, dim=krylov.reduce_dim(n), inputs=[s.arrays, self._diagonal()],
+                  outputs=[self.vectors, self.control], device=s.device, block_dim=krylov.REDUCE_BLOCK)
 
     def start(self, p, tolerance: float | None = None) -> None:
         """Launch the whole solve; p, shape (n_rows,), is the warm start and receives the result;
         tolerance: this solve's relative tolerance (default: the solver's)."""
         tol = self.tolerance if tolerance is None else tolerance
         s, n, dev = self.system, self.system.n_rows, self.system.device
-        self._p = p
+        self._p = self.vectors.x = p
         self.scalars.zero_()
         s.matvec(p, self.ad, self.ad, 1.0, 0.0)
         self._start_residual(n)
@@ -161,12 +168,8 @@ class CGSolver(PressureSolver):
         if self.multigrid is not None:
             self.multigrid.setup(x, row_type)
 
-    def _start_residual(self, n: int) -> None:
-        if self.multigrid is None:
-            return super()._start_residual(n)
-        s, dev = self.system, self.system.device
-        wp.launch(krylov.cg_start_residual, dim=krylov.reduce_dim(n), inputs=[s.arrays, self.ad],
-                  outputs=[self.r, self.control], device=dev, block_dim=krylov.REDUCE_BLOCK)
+    def _diagonal(self) -> int:
+        return int(self.multigrid is None)
 
     def _start_direction(self) -> None:
         """z = M r and d = z, only when the solve iterates at all (``go``; a conditional node in a graph):
@@ -181,16 +184,13 @@ class CGSolver(PressureSolver):
     def _iterate(self):
         s, n, dev = self.system, self.system.n_rows, self.system.device
         rows, block = krylov.reduce_dim(n), krylov.REDUCE_BLOCK
-        wp.launch(krylov.cg_matvec_dot, dim=rows, inputs=[s.arrays, s.nl, self.d],
-                  outputs=[self.ad, self.control], device=dev, block_dim=block)
-        if self.multigrid is None:
-            wp.launch(krylov.cg_update_xr, dim=rows, inputs=[s.arrays, self.d, self.ad],
-                      outputs=[self._p, self.r, self.z, self.control], device=dev, block_dim=block)
-        else:
-            wp.launch(krylov.cg_update_xr_residual, dim=rows, inputs=[s.arrays, self.d, self.ad],
-                      outputs=[self._p, self.r, self.control], device=dev, block_dim=block)
+        wp.launch(krylov.cg_matvec_dot, dim=rows, inputs=[s.arrays, s.nl],
+                  outputs=[self.vectors, self.control], device=dev, block_dim=block)
+        wp.launch(krylov.cg_update_xr, dim=rows, inputs=[s.arrays, self._diagonal()],
+                  outputs=[self.vectors, self.control], device=dev, block_dim=block)
+        if self.multigrid is not None:
             self.multigrid.apply(self.r, self.z, self.control, krylov.CG_RZ_NEW)
-        wp.launch(krylov.cg_update_d, dim=n, inputs=[self.z, self.control], outputs=[self.d], device=dev)
+        wp.launch(krylov.cg_update_d, dim=n, inputs=[self.control], outputs=[self.vectors], device=dev)
         wp.launch(krylov.cg_finish_iteration, dim=1, inputs=[self.max_iterations],
                   outputs=[self.control], device=dev)
 
