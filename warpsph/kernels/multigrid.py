@@ -21,7 +21,7 @@ Cells: ``c = cx + cy * nx``; stencil slot of offset (ox, oy): ``(ox + 2) * 5 + o
 import warp as wp
 
 from .common import ROW_UNKNOWN, NeighborList, neighbor, weight_slot
-from .krylov import SolveControl
+from .krylov import SolveControl, add_block_sum
 from .ppe import PPEArrays
 
 wp.set_module_options({"enable_backward": False})
@@ -33,12 +33,31 @@ CENTRE = wp.constant(12)  # the diagonal's slot, offset (0, 0)
 @wp.struct
 class ParticleLevel:
     """The V-cycle's link between the particles (level 0) and level 1 (solver.multigrid.Multigrid
-    allocates it once): cell0, each fluid row's level-1 cell (-1: none), (n_fluid,); y1, level 1's
-    correction, (cells,); omega: the damped-Jacobi weight [-]; alpha: the coarse correction's scale
-    [-]."""
+    allocates it once; ``apply`` sets r and z): cell0, each fluid row's level-1 cell (-1: none),
+    (n_fluid,); r the residual the cycle is applied to [Pa/m^2] and z = M r its result [Pa], both
+    (n_fluid,); y1, level 1's correction, (cells,); omega: the damped-Jacobi weight [-]; alpha: the
+    coarse correction's scale [-]."""
 
     cell0: wp.array(dtype=wp.int32)
+    r: wp.array(dtype=float)
+    z: wp.array(dtype=float)
     y1: wp.array(dtype=float)
+    omega: float
+    alpha: float
+
+
+@wp.struct
+class CellLevel:
+    """A grid level of the V-cycle and its link to the next coarser one (solver.multigrid.Multigrid
+    builds one a level but the coarsest, once): b the level's right-hand side, (cells,); a its
+    operator, (cells * STENCIL,); nx its cells along x; y_coarse the next level's correction,
+    (its cells,), nx_coarse its cells along x; omega, alpha: as ParticleLevel's [-]."""
+
+    b: wp.array(dtype=float)
+    a: wp.array(dtype=float)
+    nx: int
+    y_coarse: wp.array(dtype=float)
+    nx_coarse: int
     omega: float
     alpha: float
 
@@ -77,14 +96,15 @@ def assign_cells(
 def galerkin_from_particles(
     system: PPEArrays,
     nl: NeighborList,
-    cell0: wp.array(dtype=wp.int32),
+    level: ParticleLevel,
     nx: int,
     # outputs
     a1: wp.array(dtype=float),
 ):
-    """a1 += P^T A P (a1 zeroed first): row i adds A_ii to its cell's centre and -a_ij to the slot of
-    j's cell. a1: shape (cells * STENCIL,)."""
+    """a1 += P^T A P (a1 zeroed first): row i adds A_ii to its cell's centre (level.cell0) and -a_ij
+    to the slot of j's cell. a1: shape (cells * STENCIL,); nx: level 1's cells along x."""
     i = wp.tid()
+    cell0 = level.cell0
     ci = cell0[i]
     if ci < 0:
         return
@@ -127,6 +147,12 @@ def galerkin_coarsen(
 
 
 @wp.func
+def parent(c: int, nx: int, nx_coarse: int):
+    """The cell of the next coarser level that aggregates cell c (2 x 2 cells a parent)."""
+    return (c % nx) // 2 + ((c // nx) // 2) * nx_coarse
+
+
+@wp.func
 def first_sweep(b: wp.array(dtype=float), a: wp.array(dtype=float), c: int, omega: float):
     """The first damped Jacobi iterate from zero at cell c: omega b_c / A_cc (0 for an empty cell)."""
     d = a[c * STENCIL + CENTRE]
@@ -135,100 +161,106 @@ def first_sweep(b: wp.array(dtype=float), a: wp.array(dtype=float), c: int, omeg
     return 0.0
 
 
+@wp.func
+def smoothed(level: CellLevel, c: int, corrected: int):
+    """The level's iterate at cell c: the pre-smoothed first_sweep, plus (corrected != 0) the scaled
+    coarse correction of its parent, alpha y_coarse."""
+    x = first_sweep(level.b, level.a, c, level.omega)
+    if corrected != 0:
+        x += level.alpha * level.y_coarse[parent(c, level.nx, level.nx_coarse)]
+    return x
+
+
+@wp.func
+def stencil_product(level: CellLevel, c: int, corrected: int):
+    """(A x)_c over cell c's 5 x 5 stencil, x = smoothed(level, ., corrected)."""
+    ax = float(0.0)
+    for ox in range(-2, 3):
+        for oy in range(-2, 3):
+            a_co = level.a[c * STENCIL + stencil_slot(ox, oy)]
+            if a_co != 0.0:
+                ax += a_co * smoothed(level, c + ox + oy * level.nx, corrected)
+    return ax
+
+
+@wp.func
+def particle_smoothed(j: int, diag: wp.array(dtype=float), level: ParticleLevel, corrected: int):
+    """Row j's pre-smoothed correction omega r_j / A_jj [Pa], plus (corrected != 0) the scaled
+    level-1 correction alpha y1 of its cell."""
+    z = level.omega * level.r[j] / diag[j]
+    if corrected != 0:
+        cj = level.cell0[j]
+        if cj >= 0:
+            z += level.alpha * level.y1[cj]
+    return z
+
+
+@wp.func
+def coupling_term(w: float, j: int, diag: wp.array(dtype=float), level: ParticleLevel, corrected: int):
+    """a_ij x_j for the neighbour j of weight w = a_ij, x = particle_smoothed(., corrected); without
+    the correction in the restriction's own order of operations, w omega r_j / A_jj."""
+    if corrected == 0:
+        return w * level.omega * level.r[j] / diag[j]
+    return w * particle_smoothed(j, diag, level, 1)
+
+
+@wp.func
+def less_couplings(acc: float, i: int, system: PPEArrays, nl: NeighborList, level: ParticleLevel, corrected: int):
+    """acc - sum_j a_ij x_j over row i's unknown neighbours, x = particle_smoothed(., corrected)."""
+    for k in range(nl.count[i]):
+        w = system.weight[weight_slot(nl, i, k)]
+        if w > 0.0:
+            acc -= coupling_term(w, neighbor(nl, i, k), system.diag, level, corrected)
+    return acc
+
+
 @wp.kernel
 def restrict_from_particles(
-    r: wp.array(dtype=float),
     system: PPEArrays,
     nl: NeighborList,
     level: ParticleLevel,
     # outputs
     b1: wp.array(dtype=float),
 ):
-    """b1 += P^T (r - A z), z = omega D^-1 r the pre-smoothed correction (b1 zeroed first); r: the
-    residual on the fluid rows, (n_fluid,)."""
+    """b1 += P^T (r - A z), z = omega D^-1 r the pre-smoothed correction (b1 zeroed first); r:
+    level.r, the residual on the fluid rows."""
     i = wp.tid()
     ci = level.cell0[i]
     if i >= system.rows or ci < 0:
         return
-    diag = system.diag
-    omega = level.omega
-    az = omega * r[i]
-    for k in range(nl.count[i]):
-        w = system.weight[weight_slot(nl, i, k)]
-        if w > 0.0:
-            j = neighbor(nl, i, k)
-            az -= w * omega * r[j] / diag[j]
+    r = level.r
+    az = less_couplings(level.omega * r[i], i, system, nl, level, 0)
     wp.atomic_add(b1, ci, r[i] - az)
 
 
 @wp.kernel
 def restrict_cells(
-    b: wp.array(dtype=float),
-    a: wp.array(dtype=float),
-    nx: int,
-    omega: float,
-    nx_coarse: int,
+    level: CellLevel,
     # outputs
     b_coarse: wp.array(dtype=float),
 ):
-    """b_coarse[parent] += b - A x, x = omega D^-1 b the pre-smoothed solution (b_coarse zeroed first)."""
+    """b_coarse[parent] += b - A x, x = omega D^-1 b the pre-smoothed solution (b_coarse zeroed first);
+    one thread a cell of the level."""
     c = wp.tid()
-    if a[c * STENCIL + CENTRE] <= 0.0:
+    if level.a[c * STENCIL + CENTRE] <= 0.0:
         return
-    cx = c % nx
-    cy = c // nx
-    ax = float(0.0)
-    for ox in range(-2, 3):
-        for oy in range(-2, 3):
-            a_co = a[c * STENCIL + stencil_slot(ox, oy)]
-            if a_co != 0.0:
-                ax += a_co * first_sweep(b, a, c + ox + oy * nx, omega)
-    wp.atomic_add(b_coarse, cx // 2 + (cy // 2) * nx_coarse, b[c] - ax)
-
-
-@wp.func
-def corrected(
-    b: wp.array(dtype=float),
-    a: wp.array(dtype=float),
-    c: int,
-    nx: int,
-    omega: float,
-    alpha: float,
-    y_coarse: wp.array(dtype=float),
-    nx_coarse: int,
-):
-    """The pre-smoothed solution at cell c plus the scaled coarse correction of its parent."""
-    cx = c % nx
-    cy = c // nx
-    return first_sweep(b, a, c, omega) + alpha * y_coarse[cx // 2 + (cy // 2) * nx_coarse]
+    wp.atomic_add(b_coarse, parent(c, level.nx, level.nx_coarse), level.b[c] - stencil_product(level, c, 0))
 
 
 @wp.kernel
 def post_smooth_cells(
-    b: wp.array(dtype=float),
-    a: wp.array(dtype=float),
-    nx: int,
-    omega: float,
-    alpha: float,
-    y_coarse: wp.array(dtype=float),
-    nx_coarse: int,
+    level: CellLevel,
     # outputs
     y: wp.array(dtype=float),
 ):
-    """y = x + omega D^-1 (b - A x), x = omega D^-1 b + alpha P y_coarse: the level's result."""
+    """y = x + omega D^-1 (b - A x), x = omega D^-1 b + alpha P y_coarse: the level's result, (cells,)."""
     c = wp.tid()
-    d = a[c * STENCIL + CENTRE]
+    d = level.a[c * STENCIL + CENTRE]
     if d <= 0.0:
         y[c] = 0.0
         return
-    x_c = corrected(b, a, c, nx, omega, alpha, y_coarse, nx_coarse)
-    ax = float(0.0)
-    for ox in range(-2, 3):
-        for oy in range(-2, 3):
-            a_co = a[c * STENCIL + stencil_slot(ox, oy)]
-            if a_co != 0.0:
-                ax += a_co * corrected(b, a, c + ox + oy * nx, nx, omega, alpha, y_coarse, nx_coarse)
-    y[c] = x_c + omega * (b[c] - ax) / d
+    x_c = smoothed(level, c, 1)
+    y[c] = x_c + level.omega * (level.b[c] - stencil_product(level, c, 1)) / d
 
 
 @wp.kernel
@@ -261,52 +293,28 @@ def solve_coarsest(
                 y[c] = acc / d
 
 
-@wp.func
-def particle_corrected(
-    j: int, r: wp.array(dtype=float), diag: wp.array(dtype=float), cell0: wp.array(dtype=wp.int32),
-    omega: float, alpha: float, y1: wp.array(dtype=float),
-):
-    """Pre-smoothed correction of row j plus the scaled level-1 correction of its cell."""
-    z = omega * r[j] / diag[j]
-    cj = cell0[j]
-    if cj >= 0:
-        z += alpha * y1[cj]
-    return z
-
-
 @wp.kernel
 def post_smooth_particles(
-    r: wp.array(dtype=float),
     system: PPEArrays,
     nl: NeighborList,
     level: ParticleLevel,
     slot: int,
     # outputs
-    z: wp.array(dtype=float),
     solve: SolveControl,
 ):
-    """z = M r, the V-cycle's result on the particles: x + omega D^-1 (r - A x) with x the pre-smoothed
-    correction plus alpha P y1; solve.scalars[slot] += r.z (rows i < system.rows; whole blocks, one
-    atomic a block)."""
+    """level.z = M level.r, the V-cycle's result on the particles: x + omega D^-1 (r - A x) with x the
+    pre-smoothed correction plus alpha P y1; solve.scalars[slot] += r.z (rows i < system.rows; whole
+    blocks, one atomic a block)."""
     if solve.go[0] == 0:
         return
     i = wp.tid()
     rz = float(0.0)
-    diag = system.diag
-    cell0 = level.cell0
-    omega = level.omega
-    alpha = level.alpha
-    y1 = level.y1
     if i < system.rows:
-        d_i = diag[i]
-        x_i = particle_corrected(i, r, diag, cell0, omega, alpha, y1)
-        ax = d_i * x_i
-        for k in range(nl.count[i]):
-            w = system.weight[weight_slot(nl, i, k)]
-            if w > 0.0:
-                ax -= w * particle_corrected(neighbor(nl, i, k), r, diag, cell0, omega, alpha, y1)
-        z_i = x_i + omega * (r[i] - ax) / d_i
-        z[i] = z_i
-        rz = r[i] * z_i
-    scalars = solve.scalars  # (a struct's field is no tile_atomic_add target; a local is)
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=slot)
+        d_i = system.diag[i]
+        r_i = level.r[i]
+        x_i = particle_smoothed(i, system.diag, level, 1)
+        ax = less_couplings(d_i * x_i, i, system, nl, level, 1)
+        z_i = x_i + level.omega * (r_i - ax) / d_i
+        level.z[i] = z_i
+        rz = r_i * z_i
+    add_block_sum(solve, slot, rz)

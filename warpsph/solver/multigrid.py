@@ -52,6 +52,14 @@ class Multigrid:
         self.y = [wp.zeros(nx * ny, dtype=float, device=d) for nx, ny in self.shapes]
         lv = self.particle_level = mg.ParticleLevel()  # the particles' link to level 1 (the kernels' argument)
         lv.cell0, lv.y1, lv.omega, lv.alpha = self.cell0, self.y[0], self.omega, self.alpha
+        self.cell_levels = [self._cell_level(k) for k in range(self.levels - 1)]  # each grid level's link to the next
+
+    def _cell_level(self, k: int):
+        """Grid level k (0: the finest) and its link to level k + 1, as the kernels take it."""
+        lv = mg.CellLevel()
+        lv.b, lv.a, lv.nx, lv.omega, lv.alpha = self.b[k], self.a[k], self.shapes[k][0], self.omega, self.alpha
+        lv.y_coarse, lv.nx_coarse = self.y[k + 1], self.shapes[k + 1][0]
+        return lv
 
     @property
     def levels(self) -> int:
@@ -70,7 +78,7 @@ class Multigrid:
                      [self.cell0])
         for a in self.a:
             a.zero_()
-        self._launch(mg.galerkin_from_particles, nf, [s.arrays, s.nl, self.cell0, nx], [self.a[0]])
+        self._launch(mg.galerkin_from_particles, nf, [s.arrays, s.nl, self.particle_level, nx], [self.a[0]])
         for lv in range(1, self.levels):
             (fx, fy), (cx, _) = self.shapes[lv - 1], self.shapes[lv]
             self._launch(mg.galerkin_coarsen, fx * fy, [self.a[lv - 1], fx, cx], [self.a[lv]])
@@ -78,21 +86,22 @@ class Multigrid:
     def apply(self, r, z, control, slot: int) -> None:
         """z = M r on the fluid rows, and control.scalars[slot] += r.z (the V-cycle; a no-op once
         control.go[0] is 0; control: a kernels.krylov.SolveControl)."""
-        s, nf, om, al = self.system, self.system.n_rows, self.omega, self.alpha
-        st = [s.arrays, s.nl, self.particle_level]
+        s, nf = self.system, self.system.n_rows
+        pl = self.particle_level
+        pl.r, pl.z = r, z
+        st = [s.arrays, s.nl, pl]
         self.b[0].zero_()
-        self._launch(mg.restrict_from_particles, nf, [r, *st], [self.b[0]])
+        self._launch(mg.restrict_from_particles, nf, st, [self.b[0]])
         last = self.levels - 1
         for lv in range(last):
-            (nx, ny), (cx, _) = self.shapes[lv], self.shapes[lv + 1]
+            nx, ny = self.shapes[lv]
             self.b[lv + 1].zero_()
-            self._launch(mg.restrict_cells, nx * ny, [self.b[lv], self.a[lv], nx, om, cx], [self.b[lv + 1]])
+            self._launch(mg.restrict_cells, nx * ny, [self.cell_levels[lv]], [self.b[lv + 1]])
         nx, ny = self.shapes[last]
         self._launch(mg.solve_coarsest, 1, [self.b[last], self.a[last], nx, nx * ny, COARSEST_SWEEPS],
                      [self.y[last]])
         for lv in range(last - 1, -1, -1):
-            (nx, ny), (cx, _) = self.shapes[lv], self.shapes[lv + 1]
-            self._launch(mg.post_smooth_cells, nx * ny, [self.b[lv], self.a[lv], nx, om, al, self.y[lv + 1], cx],
-                         [self.y[lv]])
-        self._launch(mg.post_smooth_particles, krylov.reduce_dim(nf), [r, *st, slot],
-                     [z, control], block_dim=krylov.REDUCE_BLOCK)
+            nx, ny = self.shapes[lv]
+            self._launch(mg.post_smooth_cells, nx * ny, [self.cell_levels[lv]], [self.y[lv]])
+        self._launch(mg.post_smooth_particles, krylov.reduce_dim(nf), [*st, slot],
+                     [control], block_dim=krylov.REDUCE_BLOCK)
