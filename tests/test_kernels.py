@@ -124,9 +124,9 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
     tank = correction.Tank()
     tank.length, tank.lid, tank.baffles = L, model.tank_lid, rects
-    wp.launch(correction.keep_inside_tank, dim=n,
-              inputs=[wp.zeros(n, dtype=wp.int32, device="cpu"), step, tank, model.params],
-              outputs=[x_new, v, contacts], device="cpu")
+    fix = correction.Backstop()
+    fix.x_new, fix.v, fix.row_type, fix.contacts = x_new, v, wp.zeros(n, dtype=wp.int32, device="cpu"), contacts
+    wp.launch(correction.keep_inside_tank, dim=n, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
     c = contacts.numpy()
     assert c[2] == 3, c  # through: left face, right face, baffle
     assert c[0] == 4, c  # put back: those three and the one at dx/8
@@ -185,10 +185,10 @@ def test_thin_plate_backstop_keeps_each_side(wp):
     step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=dev)
     tank = correction.Tank()
     tank.plates = model.thin_plate_array
+    fix = correction.Backstop()
+    fix.x_new, fix.v, fix.row_type, fix.contacts = x_new, v, wp.zeros(n, dtype=wp.int32, device=dev), contacts
     wp.launch(correction.keep_off_thin_plates, dim=n,
-              inputs=[wp.array(old, dtype=wp.vec2, device=dev), wp.zeros(n, dtype=wp.int32, device=dev), step, tank,
-                      model.params],
-              outputs=[x_new, v, contacts], device=dev)
+              inputs=[wp.array(old, dtype=wp.vec2, device=dev), step, tank, model.params], outputs=[fix], device=dev)
     x, c = x_new.numpy(), contacts.numpy()
     assert x[0, 0] == pytest.approx(0.5 - 0.25 * dx) and x[1, 0] == pytest.approx(0.5 + 0.25 * dx)  # own sides
     assert x[2, 0] == pytest.approx(0.5 - 0.25 * dx)  # nearer than dx/4 on its side: put back

@@ -29,6 +29,18 @@ class Tank:
     plates: wp.array(dtype=ThinPlate)
 
 
+@wp.struct
+class Backstop:
+    """What the backstop corrects and counts (the solver builds it once per state): x_new the
+    fluid's positions at the end of the step [m], (n_fluid,); v the velocities [m/s], (n,);
+    row_type, (n_rows,); contacts the counts (N_CONTACTS,) int32 (slots CONTACTS_*)."""
+
+    x_new: wp.array(dtype=wp.vec2)
+    v: wp.array(dtype=wp.vec2)
+    row_type: wp.array(dtype=wp.int32)
+    contacts: wp.array(dtype=wp.int32)
+
+
 @wp.kernel
 def correct_and_drift(
     pa: Particles,
@@ -95,33 +107,40 @@ def collide_and_drift(
 
 
 @wp.func
-def count_contacts(contacts: wp.array(dtype=wp.int32), hit: int, escaped: int, inner: bool):
-    """The backstop's counts (slots CONTACTS_*): put back, of them inner fluid, through a wall."""
+def tank_frame(fix: Backstop, i: int, step: StepInputs):
+    """Particle i's end position in the tank frame [m] and its velocity relative to the walls [m/s]."""
+    return fix.x_new[i] - step.tank_offset[0], fix.v[i] - step.wall_velocity[0]
+
+
+@wp.func
+def put_back(fix: Backstop, i: int, q: wp.vec2, u: wp.vec2, hit: int, escaped: int, step: StepInputs):
+    """Particle i back from the tank frame (q [m], u [m/s]: tank_frame's, corrected) and the counts
+    (slots CONTACTS_*): put back (hit), of them inner fluid, through a wall (escaped)."""
+    fix.x_new[i] = q + step.tank_offset[0]
+    fix.v[i] = u + step.wall_velocity[0]
+    contacts = fix.contacts
     if escaped != 0:
         wp.atomic_add(contacts, CONTACTS_THROUGH, 1)
     if hit != 0:
         wp.atomic_add(contacts, CONTACTS_PUT_BACK, 1)
-        if inner:
+        if fix.row_type[i] == ROW_UNKNOWN:
             wp.atomic_add(contacts, CONTACTS_INNER, 1)
 
 
 @wp.kernel
 def keep_inside_tank(
-    row_type: wp.array(dtype=wp.int32),
     step: StepInputs,
     tank: Tank,
     params: SPHParams,
     # outputs
-    x_new: wp.array(dtype=wp.vec2),
-    v: wp.array(dtype=wp.vec2),
-    contacts: wp.array(dtype=wp.int32),
+    fix: Backstop,
 ):
     """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than the lattice puts it
     (dx/2) loses its velocity into the wall (relative to the wall, step.wall_velocity[0]); one nearer
-    than dx/4 is put back at dx/4. contacts[CONTACTS_PUT_BACK] counts the particles put back,
-    contacts[CONTACTS_INNER] those of them that are inner fluid (row_type ROW_UNKNOWN): a
+    than dx/4 is put back at dx/4 (fix.x_new, fix.v). fix.contacts[CONTACTS_PUT_BACK] counts the
+    particles put back, [CONTACTS_INNER] those of them that are inner fluid (row_type ROW_UNKNOWN): a
     free-surface particle carries no divergence constraint and lands on a wall in a splash, an inner
-    one means the projection let the fluid into the wall. contacts[CONTACTS_THROUGH] counts the
+    one means the projection let the fluid into the wall. [CONTACTS_THROUGH] counts the
     particles whose new position, before the put-back, lies in a solid (past
     a tank face or inside a baffle's faces): the fluid went through a wall and only the backstop
     holds it (the guard ``max_outside_fraction`` reads this count, not the positions after it).
@@ -134,9 +153,7 @@ def keep_inside_tank(
     tank_length = tank.length
     tank_lid = tank.lid
     baffles = tank.baffles
-    q = x_new[i] - step.tank_offset[0]
-    w = step.wall_velocity[0]
-    u = v[i] - w  # relative to the walls
+    q, u = tank_frame(fix, i, step)
     near = 0.5 * params.dx
     gap = 0.25 * params.dx
     hit = int(0)
@@ -193,37 +210,29 @@ def keep_inside_tank(
                 if q[1] < r[3] + gap:
                     q = wp.vec2(q[0], r[3] + gap)
                     hit = 1
-    x_new[i] = q + step.tank_offset[0]
-    v[i] = u + w
-    count_contacts(contacts, hit, escaped, row_type[i] == ROW_UNKNOWN)
+    put_back(fix, i, q, u, hit, escaped, step)
 
 
 @wp.kernel
 def keep_off_thin_plates(
     x_old: wp.array(dtype=wp.vec2),
-    row_type: wp.array(dtype=wp.int32),
     step: StepInputs,
     tank: Tank,
     params: SPHParams,
     # outputs
-    x_new: wp.array(dtype=wp.vec2),
-    v: wp.array(dtype=wp.vec2),
-    contacts: wp.array(dtype=wp.int32),
+    fix: Backstop,
 ):
     """keep_inside_tank for thin plates, whose two faces may be one line: the face a particle must
     stay off is the one on the side it was on at the start of the step (x_old [m]), not the nearest.
     Beside the plate (within its length), a particle nearer that face than dx/2 loses its
     velocity into it, one nearer than dx/4 (or past it) is put back at dx/4 and counted; one whose
-    step took it past the mid-line counts as through a wall (contacts[CONTACTS_THROUGH]). Over a plate
+    step took it past the mid-line counts as through a wall (fix.contacts[CONTACTS_THROUGH]). Over a plate
     of some thickness, a particle that was past its end stays off the end face the same way (the
     plates: tank.plates)."""
     i = wp.tid()
     plates = tank.plates
-    o = step.tank_offset[0]
-    q = x_new[i] - o
-    q0 = x_old[i] - o
-    w = step.wall_velocity[0]
-    u = v[i] - w
+    q, u = tank_frame(fix, i, step)
+    q0 = x_old[i] - step.tank_offset[0]
     near = 0.5 * params.dx
     gap = 0.25 * params.dx
     hit = int(0)
@@ -267,6 +276,4 @@ def keep_off_thin_plates(
                     if q[a] < hi + gap:
                         q[a] = hi + gap
                         hit = 1
-    x_new[i] = q + o
-    v[i] = u + w
-    count_contacts(contacts, hit, escaped, row_type[i] == ROW_UNKNOWN)
+    put_back(fix, i, q, u, hit, escaped, step)

@@ -71,7 +71,7 @@ class ISPHSolver:
         self.nl = m.neighbor_list(self.nbr, self.nbr_count)
         ts = self.tank_solids = correction.Tank()
         ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
-        self._bundles = None  # (state, its Particles, its StepInputs)
+        self._bundles = None  # (state, its Particles, its StepInputs, its correction.Backstop)
         self.system = PPESystem(m, self.nl)
         self.preconditioner = m.preconditioner  # resolved once, by the Model
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
@@ -104,7 +104,7 @@ class ISPHSolver:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
 
     def _bundle(self, s: State):
-        """The Particles and StepInputs of state s, built at the first use for s and kept while s
+        """The Particles, StepInputs and Backstop of state s, built at the first use for s and kept while s
         holds the same arrays (a captured step keeps the arrays it was captured with)."""
         c = self._bundles
         if c is None or c[0] is not s or c[1].x is not s.x or c[1].v is not s.v or c[1].p is not s.p:
@@ -113,7 +113,9 @@ class ISPHSolver:
             st.dt, st.body_force, st.wall_force = self.dt, self.body_force, s.wall_force
             st.tank_offset, st.wall_velocity = s.tank_offset, s.wall_velocity
             pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr)
-            c = self._bundles = (s, pa, st)
+            fix = correction.Backstop()
+            fix.x_new, fix.v, fix.row_type, fix.contacts = self.x_new, s.v, s.row_type, s.wall_contacts
+            c = self._bundles = (s, pa, st, fix)
         return c
 
     def particles(self, s: State) -> Particles:
@@ -220,11 +222,10 @@ class ISPHSolver:
             self._launch(correction.collide_and_drift, m.n_fluid, [pa, nl, st, m.params],
                          [self.v_collided, self.x_new])
             wp.copy(s.v, self.v_collided, count=m.n_fluid)
-        self._launch(correction.keep_inside_tank, m.n_fluid, [s.row_type, st, self.tank_solids, m.params],
-                     [self.x_new, s.v, s.wall_contacts])
+        fix = self._bundle(s)[3]  # x_new, s.v, s.row_type, s.wall_contacts
+        self._launch(correction.keep_inside_tank, m.n_fluid, [st, self.tank_solids, m.params], [fix])
         if m.thin_plates:
-            self._launch(correction.keep_off_thin_plates, m.n_fluid,
-                         [s.x, s.row_type, st, self.tank_solids, m.params], [self.x_new, s.v, s.wall_contacts])
+            self._launch(correction.keep_off_thin_plates, m.n_fluid, [s.x, st, self.tank_solids, m.params], [fix])
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_boundary_pressure(self, s: State):
