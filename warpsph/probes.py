@@ -21,6 +21,7 @@ import warp as wp
 from .builder import BAFFLE0, TANK_SIDES
 from .config import probe_columns
 from .kernels import probes as kp
+from .kernels.neighbors import sight_struct
 
 UNITS = {"pressure": "Pa", "wave_gauge": "m", "front": "m", "force": "N/m"}
 
@@ -78,6 +79,7 @@ class ProbeSet:
         """
         m, d = self.model, self.model.device
         off = wp.vec2(*offset)
+        sight = sight_struct(solver.grid.id, m.side_tag, m.thin_plate_array, off)
         out = [float("nan")] * len(self.probes)
         force = [None] * len(self.probes)
         if self._forces:
@@ -90,14 +92,13 @@ class ProbeSet:
                 force[k] = per_group[force_groups(self.probes[k].group)].sum(axis=0)
         if self._pressure:
             wp.launch(kp.sample_pressure, dim=len(self._pressure),
-                      inputs=[solver.grid.id, solver.particles(state), m.side_tag, m.thin_plate_array, self.probe_x,
-                              off, m.params],
+                      inputs=[sight, solver.particles(state), self.probe_x, m.params],
                       outputs=[self.p_values], device=d)
             for k, val in zip(self._pressure, self.p_values.numpy()):
                 out[k] = float(val)
         if self._gauges:
             wp.launch(kp.sample_fluid_fraction, dim=(len(self._gauges), self.gauge_points),
-                      inputs=[solver.grid.id, state.x, self.gauge_lines, m.thin_plate_array, off, m.params],
+                      inputs=[sight, state.x, self.gauge_lines, m.params],
                       outputs=[self.fraction], device=d)
             for k, f in zip(self._gauges, self.fraction.numpy()):
                 out[k] = surface_height(f, self.gauge_dy)

@@ -19,6 +19,7 @@ import warp as wp
 
 from .kernels import diagnostics
 from .kernels import probes as kp
+from .kernels.neighbors import Sight, sight_struct
 from .probes import surface_height
 
 
@@ -41,14 +42,18 @@ class VolumeMonitor:
         self.s0 = None
         self.level0 = None
 
+    def sight(self, offset: float) -> Sight:
+        """The solver's grid and the model's thin plates, the tank displaced by offset [m] along x."""
+        m = self.model
+        return sight_struct(self.solver.grid.id, m.side_tag, m.thin_plate_array, wp.vec2(offset, 0.0))
+
     def mean_inner_sum(self, state, offset: float = 0.0) -> float:
         """<s_i> over the inner fluid rows (row types of the last step; the solver's grid must hold state.x;
         offset: the tank's displacement [m], for the thin plates' sight lines)."""
         m, so = self.model, self.solver
         self.sums.zero_()
         wp.launch(diagnostics.sum_inner_kernel_sums, dim=m.n_fluid,
-                  inputs=[so.grid.id, so.particles(state), m.side_tag, m.thin_plate_array, wp.vec2(offset, 0.0),
-                          m.params],
+                  inputs=[self.sight(offset), so.particles(state), m.params],
                   outputs=[self.sums], device=m.device)
         sums = self.sums.numpy()
         s, n = sums[diagnostics.SUM_KERNEL_SUMS], sums[diagnostics.SUM_ROWS]
@@ -58,8 +63,7 @@ class VolumeMonitor:
         """Mean surface height [m] over the stations (tank frame); the solver's grid must hold state.x."""
         m = self.model
         wp.launch(kp.sample_fluid_fraction, dim=self.fraction.shape,
-                  inputs=[self.solver.grid.id, state.x, self.stations, m.thin_plate_array, wp.vec2(offset, 0.0),
-                          m.params],
+                  inputs=[self.sight(offset), state.x, self.stations, m.params],
                   outputs=[self.fraction], device=m.device)
         levels = np.array([surface_height(f, self.dy) for f in self.fraction.numpy()])
         return float(np.nanmean(levels)) if np.isfinite(levels).any() else math.nan

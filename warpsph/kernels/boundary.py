@@ -63,20 +63,20 @@ def extrapolate_wall_pressure(
 def update_dummy_pressure(
     x: wp.array(dtype=wp.vec2),
     dummy_wall: wp.array(dtype=wp.int32),
-    wall_force: wp.array(dtype=wp.vec2),
+    step: StepInputs,
     params: SPHParams,
     # outputs
     p: wp.array(dtype=float),
 ):
     """Paper Eq. 18: p_dummy = p_wall + rho (g - dV_wall/dt).(x_dummy - x_wall) [Pa].
 
-    dummy_wall: wall particle of each dummy, shape (n_dummy,); wall_force[0] = g - a_wall [m/s^2].
+    dummy_wall: wall particle of each dummy, shape (n_dummy,); step.wall_force[0] = g - a_wall [m/s^2].
     Launch over the dummies (i >= n_rows).
     """
     k = wp.tid()
     d = params.n_rows + k
     w = dummy_wall[k]
-    p[d] = p[w] + params.rho * wp.dot(wall_force[0], x[d] - x[w])
+    p[d] = p[w] + params.rho * wp.dot(step.wall_force[0], x[d] - x[w])
 
 
 @wp.kernel

@@ -4,7 +4,7 @@ tank, collapsed pairs."""
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, is_air, kernel_w, neighbor
-from .neighbors import ThinPlate, in_sight
+from .neighbors import Sight, sees
 
 wp.set_module_options({"enable_backward": False})
 
@@ -69,31 +69,28 @@ def count_collapsed_pairs(
 
 @wp.kernel
 def sum_inner_kernel_sums(
-    grid: wp.uint64,
+    sight: Sight,
     pa: Particles,
-    side_tag: wp.array(dtype=wp.int32),
-    plates: wp.array(dtype=ThinPlate),
-    offset: wp.vec2,
     params: SPHParams,
     # outputs
     sums: wp.array(dtype=float),
 ):
     """sums[SUM_KERNEL_SUMS] += s_i = sum_j V_j W_ij (j not air and in sight past thin plates, i
     itself included), sums[SUM_ROWS] += 1, over the inner fluid rows (row_type ROW_UNKNOWN: a full
-    support of fluid and submerged walls). Launch over the fluid; sums (2,) zeroed before; grid: a
-    hash grid of the current positions (cell width h); side_tag (n,); offset: the tank's
-    displacement [m]. s_i is the particles' number density times V: its mean falls as the fluid
-    spreads over more area."""
+    support of fluid and submerged walls). Launch over the fluid; sums (2,) zeroed before; sight: its
+    grid holds the current positions. s_i is the particles' number density times V: its mean falls
+    as the fluid spreads over more area."""
     i = wp.tid()
     x = pa.x
     if pa.row_type[i] != ROW_UNKNOWN:
         return
     x_i = x[i]
+    q_i = x_i - sight.offset
     s = float(0.0)
-    for j in wp.hash_grid_query(grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
+    for j in wp.hash_grid_query(sight.grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
         if is_air(j, pa, params):
             continue
-        if not in_sight(x_i - offset, 0, x[j] - offset, side_tag[j], plates):
+        if not sees(sight, q_i, j, x[j]):
             continue
         r_ij = wp.length(x_i - x[j])
         if r_ij < params.h:

@@ -123,6 +123,33 @@ def in_sight(q_i: wp.vec2, tag_i: int, q_j: wp.vec2, tag_j: int, plates: wp.arra
     return True
 
 
+@wp.struct
+class Sight:
+    """What a query around a point needs to see past the thin plates (the probes' and the volume
+    monitor's kernels, between steps): grid, a hash grid of the particles' current positions (cell
+    width h); side_tag, as find_neighbors_sided's, (n,); plates, (n_plates,); offset: the tank's
+    displacement [m] (the plates stand in the tank frame)."""
+
+    grid: wp.uint64
+    side_tag: wp.array(dtype=wp.int32)
+    plates: wp.array(dtype=ThinPlate)
+    offset: wp.vec2
+
+
+def sight_struct(grid: int, side_tag, plates, offset) -> Sight:
+    """A Sight around these (grid: a wp.HashGrid's id; offset: a wp.vec2 [m])."""
+    s = Sight()
+    s.grid, s.side_tag, s.plates, s.offset = grid, side_tag, plates, offset
+    return s
+
+
+@wp.func
+def sees(sight: Sight, q: wp.vec2, j: int, x_j: wp.vec2):
+    """Whether the point q (tank frame [m]; an ordinary one, side tag 0) sees particle j at x_j [m]
+    (its current position) past the thin plates (in_sight)."""
+    return in_sight(q, 0, x_j - sight.offset, sight.side_tag[j], sight.plates)
+
+
 @wp.kernel
 def find_neighbors_sided(
     grid: wp.uint64,

@@ -4,7 +4,7 @@ wall forces."""
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, Particles, SPHParams, is_air, kernel_w
-from .neighbors import ThinPlate, in_sight
+from .neighbors import Sight, sees
 
 wp.set_module_options({"enable_backward": False})
 
@@ -21,12 +21,9 @@ class GaugeLines:
 
 @wp.kernel
 def sample_pressure(
-    grid: wp.uint64,
+    sight: Sight,
     pa: Particles,
-    side_tag: wp.array(dtype=wp.int32),
-    plates: wp.array(dtype=ThinPlate),
     probe_x: wp.array(dtype=wp.vec2),
-    offset: wp.vec2,
     params: SPHParams,
     # outputs
     value: wp.array(dtype=float),
@@ -36,19 +33,18 @@ def sample_pressure(
     Fluid and submerged wall and dummy particles take part (a point on a wall is then at the centre
     of a symmetric support, and a linear field is read without bias), those the point sees past
     thin plates (neighbors.in_sight: its own side's); NaN when fluid covers less than 10 % of the
-    kernel support there (no fluid near the probe). side_tag: (n,); offset: the tank's displacement [m].
+    kernel support there (no fluid near the probe). sight: its grid holds the current positions.
     """
     k = wp.tid()
     x = pa.x
-    q = probe_x[k] + offset
+    q = probe_x[k] + sight.offset
     q3 = wp.vec3(q[0], q[1], 0.0)
     num = float(0.0)
     den = float(0.0)
     fluid = float(0.0)
-    for j in wp.hash_grid_query(grid, q3, params.h):
+    for j in wp.hash_grid_query(sight.grid, q3, params.h):
         r = wp.length(q - x[j])
-        if r < params.h and not is_air(j, pa, params) and in_sight(
-                probe_x[k], 0, x[j] - offset, side_tag[j], plates):
+        if r < params.h and not is_air(j, pa, params) and sees(sight, probe_x[k], j, x[j]):
             w = params.vol * kernel_w(r, params.h, params.w0)
             num += w * pa.p[j]
             den += w
@@ -62,25 +58,23 @@ def sample_pressure(
 
 @wp.kernel
 def sample_fluid_fraction(
-    grid: wp.uint64,
+    sight: Sight,
     x: wp.array(dtype=wp.vec2),
     gauges: GaugeLines,
-    plates: wp.array(dtype=ThinPlate),
-    offset: wp.vec2,
     params: SPHParams,
     # outputs
     fraction: wp.array2d(dtype=float),
 ):
     """Wave gauges: the fluid's kernel sum sum_j V_j W(q - x_j) [-] at the points q of each gauge line
     (tank frame [m]), the fluid in sight past thin plates; launch dim (n_gauges, n_points); x: (n,)
-    [m]; offset: the tank's displacement [m]. About 1 in the water, 1/2 on a flat surface, below
-    0.35 around a lone drop."""
+    [m], the positions sight's grid holds. About 1 in the water, 1/2 on a flat surface, below 0.35
+    around a lone drop."""
     g, k = wp.tid()
     q_t = wp.vec2(gauges.x[g], gauges.y0 + float(k) * gauges.dy)
-    q = q_t + offset
+    q = q_t + sight.offset
     s = float(0.0)
-    for j in wp.hash_grid_query(grid, wp.vec3(q[0], q[1], 0.0), params.h):
-        if j < params.n_fluid and in_sight(q_t, 0, x[j] - offset, 0, plates):
+    for j in wp.hash_grid_query(sight.grid, wp.vec3(q[0], q[1], 0.0), params.h):
+        if j < params.n_fluid and sees(sight, q_t, j, x[j]):  # (a fluid particle's side tag is 0)
             r = wp.length(q - x[j])
             if r < params.h:
                 s += params.vol * kernel_w(r, params.h, params.w0)

@@ -26,6 +26,16 @@ from .operators import pressure_gradient, velocity_gradient
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.struct
+class Shift:
+    """A step's shift of the fluid and its Taylor corrections (the solver allocates them once), each
+    (n_fluid,): dr [m] and dv [m/s] (vec2), dp [Pa]."""
+
+    dr: wp.array(dtype=wp.vec2)
+    dv: wp.array(dtype=wp.vec2)
+    dp: wp.array(dtype=float)
+
+
 @wp.kernel
 def compute_shift(
     pa: Particles,
@@ -33,9 +43,7 @@ def compute_shift(
     step: StepInputs,
     params: SPHParams,
     # outputs
-    dr: wp.array(dtype=wp.vec2),
-    dv: wp.array(dtype=wp.vec2),
-    dp: wp.array(dtype=float),
+    shift: Shift,
 ):
     """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa].
 
@@ -77,8 +85,9 @@ def compute_shift(
     if m > params.max_shift:
         d = d * (params.max_shift / m)
     g_v = velocity_gradient(i, pa, nl, params)
-    dr[i] = d
-    dv[i] = g_v * d
+    dp = shift.dp
+    shift.dr[i] = d
+    shift.dv[i] = g_v * d
     if free_surface:
         dp[i] = 0.0
     else:
@@ -87,9 +96,7 @@ def compute_shift(
 
 @wp.kernel
 def apply_shift(
-    dr: wp.array(dtype=wp.vec2),
-    dv: wp.array(dtype=wp.vec2),
-    dp: wp.array(dtype=float),
+    shift: Shift,
     # outputs
     x: wp.array(dtype=wp.vec2),
     v: wp.array(dtype=wp.vec2),
@@ -97,6 +104,6 @@ def apply_shift(
 ):
     """x += dr, v += dv, p += dp (fluid only)."""
     i = wp.tid()
-    x[i] = x[i] + dr[i]
-    v[i] = v[i] + dv[i]
-    p[i] = p[i] + dp[i]
+    x[i] = x[i] + shift.dr[i]
+    v[i] = v[i] + shift.dv[i]
+    p[i] = p[i] + shift.dp[i]

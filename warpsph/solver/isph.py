@@ -59,6 +59,8 @@ class ISPHSolver:
         self.dr = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dv = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dp = wp.zeros(nf, dtype=float, device=d)
+        sh = self.shift_arrays = shifting.Shift()  # the three above, the kernels' argument
+        sh.dr, sh.dv, sh.dp = self.dr, self.dv, self.dp
         self.dt = ctl.dt  # the Control's: [s], (1,)
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
@@ -161,8 +163,8 @@ class ISPHSolver:
     def shift_particles(self, s: State):
         m = self.model
         self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs(s), m.params],
-                     [self.dr, self.dv, self.dp])
-        self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
+                     [self.shift_arrays])
+        self._launch(shifting.apply_shift, m.n_fluid, [self.shift_arrays], [s.x, s.v, s.p])
 
     def predict(self, s: State):
         m, pa, nl = self.model, self.particles(s), self.nl
@@ -233,7 +235,7 @@ class ISPHSolver:
         m = self.model
         self._launch(boundary.extrapolate_wall_pressure, m.n_wall, [self.particles(s), self.nl, self.inputs(s), m.params],
                      [s.p])
-        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, s.wall_force, m.params], [s.p])
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.inputs(s), m.params], [s.p])
 
     def apply_tank_motion(self, s: State):
         m = self.model
