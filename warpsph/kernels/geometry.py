@@ -10,19 +10,8 @@ effective gravity g - a_wall), or, for a wall facing down (a lid, a baffle's und
 
 import warp as wp
 
-from .common import (
-    FLUID,
-    ROW_KNOWN,
-    ROW_UNKNOWN,
-    ROW_ZERO,
-    NeighborList,
-    Particles,
-    SPHParams,
-    StepInputs,
-    is_air,
-    kernel_grad_w,
-    neighbor,
-)
+from .common import FLUID, ROW_KNOWN, ROW_UNKNOWN, ROW_ZERO, NeighborList, Particles, SPHParams, StepInputs
+from .common import is_air, kernel_grad_w, neighbor
 
 wp.set_module_options({"enable_backward": False})
 

@@ -29,19 +29,8 @@ kernels (Jacobi, CG and their device scalars) are in ``krylov.py``.
 
 import warp as wp
 
-from .common import (
-    FLUID,
-    ROW_UNKNOWN,
-    NeighborList,
-    Particles,
-    SPHParams,
-    StepInputs,
-    is_air,
-    kernel_grad_w,
-    kernel_w,
-    neighbor,
-    weight_slot,
-)
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
+from .common import is_air, kernel_grad_w, kernel_w, neighbor, weight_slot
 
 wp.set_module_options({"enable_backward": False})
 

@@ -9,18 +9,8 @@ on a lattice at rest. A shift is capped at ``max_shift``.
 
 import warp as wp
 
-from .common import (
-    FLUID,
-    ROW_UNKNOWN,
-    NeighborList,
-    Particles,
-    SPHParams,
-    StepInputs,
-    is_air,
-    kernel_grad_w,
-    kernel_w,
-    neighbor,
-)
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
+from .common import is_air, kernel_grad_w, kernel_w, neighbor
 from .operators import pressure_gradient, velocity_gradient
 
 wp.set_module_options({"enable_backward": False})
