@@ -59,6 +59,8 @@ class ISPHSolver:
         self.dr = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dv = wp.zeros(nf, dtype=wp.vec2, device=d)
         self.dp = wp.zeros(nf, dtype=float, device=d)
+        sh = self.shift_arrays = shifting.Shift()  # the three above, the kernels' argument
+        sh.dr, sh.dv, sh.dp = self.dr, self.dv, self.dp
         self.dt = ctl.dt  # the Control's: [s], (1,)
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
@@ -71,7 +73,7 @@ class ISPHSolver:
         self.nl = m.neighbor_list(self.nbr, self.nbr_count)
         ts = self.tank_solids = correction.Tank()
         ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
-        self._bundles = None  # (state, its Particles, its StepInputs)
+        self._bundles = None  # (state, its Particles, its StepInputs, its correction.Backstop)
         self.system = PPESystem(m, self.nl)
         self.preconditioner = m.preconditioner  # resolved once, by the Model
         self.pressure = PRESSURE_SOLVERS[cs.pressure](
@@ -104,7 +106,7 @@ class ISPHSolver:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=list(outputs), device=self.model.device)
 
     def _bundle(self, s: State):
-        """The Particles and StepInputs of state s, built at the first use for s and kept while s
+        """The Particles, StepInputs and Backstop of state s, built at the first use for s and kept while s
         holds the same arrays (a captured step keeps the arrays it was captured with)."""
         c = self._bundles
         if c is None or c[0] is not s or c[1].x is not s.x or c[1].v is not s.v or c[1].p is not s.p:
@@ -113,7 +115,9 @@ class ISPHSolver:
             st.dt, st.body_force, st.wall_force = self.dt, self.body_force, s.wall_force
             st.tank_offset, st.wall_velocity = s.tank_offset, s.wall_velocity
             pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr)
-            c = self._bundles = (s, pa, st)
+            fix = correction.Backstop()
+            fix.x_new, fix.v, fix.row_type, fix.contacts = self.x_new, s.v, s.row_type, s.wall_contacts
+            c = self._bundles = (s, pa, st, fix)
         return c
 
     def particles(self, s: State) -> Particles:
@@ -159,8 +163,8 @@ class ISPHSolver:
     def shift_particles(self, s: State):
         m = self.model
         self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs(s), m.params],
-                     [self.dr, self.dv, self.dp])
-        self._launch(shifting.apply_shift, m.n_fluid, [self.dr, self.dv, self.dp], [s.x, s.v, s.p])
+                     [self.shift_arrays])
+        self._launch(shifting.apply_shift, m.n_fluid, [self.shift_arrays], [s.x, s.v, s.p])
 
     def predict(self, s: State):
         m, pa, nl = self.model, self.particles(s), self.nl
@@ -220,11 +224,10 @@ class ISPHSolver:
             self._launch(correction.collide_and_drift, m.n_fluid, [pa, nl, st, m.params],
                          [self.v_collided, self.x_new])
             wp.copy(s.v, self.v_collided, count=m.n_fluid)
-        self._launch(correction.keep_inside_tank, m.n_fluid, [s.row_type, st, self.tank_solids, m.params],
-                     [self.x_new, s.v, s.wall_contacts])
+        fix = self._bundle(s)[3]  # x_new, s.v, s.row_type, s.wall_contacts
+        self._launch(correction.keep_inside_tank, m.n_fluid, [st, self.tank_solids, m.params], [fix])
         if m.thin_plates:
-            self._launch(correction.keep_off_thin_plates, m.n_fluid,
-                         [s.x, s.row_type, st, self.tank_solids, m.params], [self.x_new, s.v, s.wall_contacts])
+            self._launch(correction.keep_off_thin_plates, m.n_fluid, [s.x, st, self.tank_solids, m.params], [fix])
         wp.copy(s.x, self.x_new, count=m.n_fluid)
 
     def update_boundary_pressure(self, s: State):
@@ -232,7 +235,7 @@ class ISPHSolver:
         m = self.model
         self._launch(boundary.extrapolate_wall_pressure, m.n_wall, [self.particles(s), self.nl, self.inputs(s), m.params],
                      [s.p])
-        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, s.wall_force, m.params], [s.p])
+        self._launch(boundary.update_dummy_pressure, m.n_dummy, [s.x, m.dummy_wall, self.inputs(s), m.params], [s.p])
 
     def apply_tank_motion(self, s: State):
         m = self.model
