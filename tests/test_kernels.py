@@ -118,7 +118,7 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     n = len(trial)
     x_new = wp.array(trial, dtype=wp.vec2, device="cpu")
     v = wp.array(np.tile([-1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device="cpu")
-    contacts = wp.zeros(3, dtype=wp.int32, device="cpu")
+    contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device="cpu")
     rects = wp.array(np.array(model.baffle_rectangles, dtype=np.float32), dtype=wp.vec4, device="cpu")
     step = StepInputs()
     step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
@@ -126,6 +126,7 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     tank.length, tank.lid, tank.baffles = L, model.tank_lid, rects
     fix = correction.Backstop()
     fix.x_new, fix.v, fix.row_type, fix.contacts = x_new, v, wp.zeros(n, dtype=wp.int32, device="cpu"), contacts
+    fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device="cpu"), 0.1
     wp.launch(correction.keep_inside_tank, dim=n, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
     c = contacts.numpy()
     assert c[2] == 3, c  # through: left face, right face, baffle
@@ -180,18 +181,26 @@ def test_thin_plate_backstop_keeps_each_side(wp):
     dev = "cpu"
     x_new = wp.array(new, dtype=wp.vec2, device=dev)
     v = wp.array(np.tile([1.0, 0.0], (n, 1)).astype(np.float32), dtype=wp.vec2, device=dev)
-    contacts = wp.zeros(3, dtype=wp.int32, device=dev)
+    contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device=dev)
     step = StepInputs()
     step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=dev)
     tank = correction.Tank()
     tank.plates = model.thin_plate_array
     fix = correction.Backstop()
     fix.x_new, fix.v, fix.row_type, fix.contacts = x_new, v, wp.zeros(n, dtype=wp.int32, device=dev), contacts
+    fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device=dev), 0.1
+    v0 = v.numpy().copy()
     wp.launch(correction.keep_off_thin_plates, dim=n,
               inputs=[wp.array(old, dtype=wp.vec2, device=dev), step, tank, model.params], outputs=[fix], device=dev)
     x, c = x_new.numpy(), contacts.numpy()
     assert x[0, 0] == pytest.approx(0.5 - 0.25 * dx) and x[1, 0] == pytest.approx(0.5 + 0.25 * dx)  # own sides
     assert x[2, 0] == pytest.approx(0.5 - 0.25 * dx)  # nearer than dx/4 on its side: put back
     assert x[3, 0] == pytest.approx(0.5 + 0.3 * dx) and x[4, 0] == pytest.approx(0.31)  # over the top; free
-    assert list(c) == [3, 3, 2], c  # put back: three; through: the two that crossed the mid-line
+    assert list(c[:3]) == [3, 3, 2], c  # put back: three; through: the two that crossed the mid-line
     assert v.numpy()[0, 0] == 0.0 and v.numpy()[4, 0] == 1.0
+    # the clip is counted: each particle whose velocity it changed, and the kinetic energy it took out
+    v1 = v.numpy()
+    changed = np.any(v1 != v0, axis=1)
+    assert c[correction.CONTACTS_CLIPPED] == changed.sum() > 0
+    lost = 0.5 * 0.1 * (np.sum(v0[changed] ** 2) - np.sum(v1[changed] ** 2))
+    assert fix.removed.numpy()[correction.REMOVED_BACKSTOP] == pytest.approx(lost, rel=1e-6) and lost > 0

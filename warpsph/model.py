@@ -9,7 +9,7 @@ import warp as wp
 
 from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
 from .kernels.common import NeighborList, SPHParams
-from .kernels.correction import N_CONTACTS
+from .kernels.correction import N_CONTACTS, N_REMOVED
 from .schema import resolve_preconditioner
 from .kernels.neighbors import ThinPlate
 
@@ -27,7 +27,10 @@ class State:
         tank_offset: the tank's displacement [m] in the solve frame, shape (1,), vec2.
         wall_velocity: the walls' velocity [m/s] in the solve frame, shape (1,), vec2.
         wall_force: g - the walls' acceleration [m/s^2] (Eq. 18's effective gravity), shape (1,), vec2.
-        wall_contacts: the wall backstop's counters since the start (slots correction.CONTACTS_*), int32.
+        wall_contacts: the wall backstop's and the collisions' counters since the start (slots
+            correction.CONTACTS_*), int32.
+        removed_energy: the kinetic energy the backstop and the collisions took out since the start
+            [J/m, per unit depth] (slots correction.REMOVED_*), float64.
         t: simulated time [s] (host float; kernels read the Control's dt).
         step: steps taken.
     """
@@ -42,6 +45,7 @@ class State:
         self.wall_velocity = wp.zeros(1, dtype=wp.vec2, device=device)
         self.wall_force = wp.array([wp.vec2(*gravity)], dtype=wp.vec2, device=device)
         self.wall_contacts = wp.zeros(N_CONTACTS, dtype=wp.int32, device=device)
+        self.removed_energy = wp.zeros(N_REMOVED, dtype=wp.float64, device=device)
         self.t = 0.0
         self.step = 0
 

@@ -17,6 +17,7 @@ from .config import Case, dump_toml, effective_snapshot_interval
 from .io.checkpoint import load_checkpoint, save_checkpoint
 from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
 from .simulation import CHUNK, RestartRequested, Simulation, Unstable  # noqa: F401 (re-exported)
+from .solver import readback
 
 
 class Run:
@@ -82,10 +83,12 @@ class Run:
         rate = (s.step - self._start_step) / max(elapsed, 1e-9)  # this run's steps only (a resume too)
         eta = elapsed * (end - s.t) / max(s.t - self._start_t, 1e-12)
         it = sim.ppe_iterations[-CHUNK:]
+        c = readback.crutch_counts(s)
         self._log(
             f"t = {s.t:8.4f} / {end:g} s  step {s.step:7d}  {rate:7.1f} steps/s  dt = {sim.dt:.2e} s  "
             f"PPE it {np.mean(it) if it else 0:5.1f}  max|v| {sim.max_speed:.3f} m/s  "
             f"area {100 * sim.volume_last['area_drift']:+.2f} %  level {100 * sim.volume_last['level_drift']:+.2f} %  "
+            f"backstop {c['wall_contacts']} put back, {c['wall_clips']} clipped  "
             f"ETA {time.strftime('%H:%M:%S', time.gmtime(max(eta, 0)))}"
         )
 
@@ -190,7 +193,8 @@ class Run:
     def _summary(self, status: str):
         sim, m = self.sim, self.sim.model
         wall = time.perf_counter() - self._t_start
-        contacts = sim.state.wall_contacts.numpy()  # backstop: put back (all, inner fluid), into a solid
+        crutches = readback.crutch_counts(sim.state)  # what held the fluid besides the pressure
+        per_1000 = 1000.0 / max(m.n_fluid * sim.state.step, 1)  # per 1,000 particle-steps
         summary = {
             "case": self.case.name,
             "source": self.source,
@@ -208,9 +212,12 @@ class Run:
             "steps_per_second": (sim.state.step - self._start_step) / max(wall, 1e-9),
             "wall_s_per_sim_s": wall / max(sim.state.t - self._start_t, 1e-12),
             **sim.ppe_stats(),
-            # backstop: put back (all, inner fluid), and steps that ended inside a solid before that
-            **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"), (int(c) for c in contacts))),
-            "wall_contacts_per_1000_particle_steps": 1000.0 * int(contacts[0]) / max(m.n_fluid * sim.state.step, 1),
+            # the crutches (docs/walls.md): the backstop's put-backs (all, inner fluid), steps that ended
+            # inside a solid before that, its velocity clips, the pair collisions, the energy they took out
+            **crutches,
+            "wall_contacts_per_1000_particle_steps": crutches["wall_contacts"] * per_1000,
+            "wall_clips_per_1000_particle_steps": crutches["wall_clips"] * per_1000,
+            "collisions_per_1000_particle_steps": crutches["collisions"] * per_1000,
             # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
             "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
                        "level_drift": sim.volume_last["level_drift"],

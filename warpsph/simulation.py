@@ -203,11 +203,15 @@ class Simulation:
                   "ppe_iterations": np.asarray(self.ppe_iterations, dtype=np.int64)}
         scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
                    "unconverged_run": self.unconverged_run,
-                   **dict(zip(("wall_contacts", "wall_contacts_inner", "wall_escapes"),
-                              (int(c) for c in s.wall_contacts.numpy()))),
+                   **self._crutch_scalars(),
                    **{f"volume_{k}": v for k, v in self.volume.reference().items()},
                    **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
         return arrays, scalars
+
+    def _crutch_scalars(self) -> dict:
+        c = readback.crutch_counts(self.state)
+        energy = c.pop("energy_removed")
+        return {**c, **{f"energy_removed_{k}": v for k, v in energy.items()}}
 
     def restore_state(self, arrays: dict, scalars: dict) -> None:
         """Put a checkpoint back (same case, same particle layout)."""
@@ -221,9 +225,7 @@ class Simulation:
         self.dt, self.max_speed = float(scalars["dt"]), float(scalars["max_speed"])
         self.unconverged_run = int(scalars["unconverged_run"])
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
-        s.wall_contacts.assign(
-            np.array([scalars["wall_contacts"], scalars.get("wall_contacts_inner", 0), scalars.get("wall_escapes", 0)],
-                     dtype=np.int32))
+        readback.restore_crutch_counts(s, scalars)
         if "volume_s0" in scalars:  # measured from the run's own start
             self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"]})
             self.volume_worst = {k: float(scalars.get(f"volume_worst_{k}", 0.0)) for k in self.volume_worst}

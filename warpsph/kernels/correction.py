@@ -13,7 +13,13 @@ wp.set_module_options({"enable_backward": False})
 CONTACTS_PUT_BACK = wp.constant(0)  # particles put back off a wall
 CONTACTS_INNER = wp.constant(1)  # ... of them inner fluid (row_type ROW_UNKNOWN)
 CONTACTS_THROUGH = wp.constant(2)  # particles whose step ended in a solid (through a wall)
-N_CONTACTS = 3
+CONTACTS_CLIPPED = wp.constant(3)  # particles whose wall-ward velocity the backstop took (within dx/2)
+CONTACTS_COLLIDED = wp.constant(4)  # particles whose velocity a pair collision changed
+N_CONTACTS = 5
+# the kinetic energy the two crutches took out [J/m, per unit depth], removed (2,) float64
+REMOVED_BACKSTOP = wp.constant(0)
+REMOVED_COLLISIONS = wp.constant(1)
+N_REMOVED = 2
 
 
 @wp.struct
@@ -33,12 +39,16 @@ class Tank:
 class Backstop:
     """What the backstop corrects and counts (the solver builds it once per state): x_new the
     fluid's positions at the end of the step [m], (n_fluid,); v the velocities [m/s], (n,);
-    row_type, (n_rows,); contacts the counts (N_CONTACTS,) int32 (slots CONTACTS_*)."""
+    row_type, (n_rows,); contacts the counts (N_CONTACTS,) int32 (slots CONTACTS_*); removed the
+    kinetic energy the backstop and the collisions took out [J/m], (N_REMOVED,) float64 (slots
+    REMOVED_*); mass a fluid particle's mass per unit depth, rho dx^2 [kg/m]."""
 
     x_new: wp.array(dtype=wp.vec2)
     v: wp.array(dtype=wp.vec2)
     row_type: wp.array(dtype=wp.int32)
     contacts: wp.array(dtype=wp.int32)
+    removed: wp.array(dtype=wp.float64)
+    mass: float
 
 
 @wp.kernel
@@ -70,6 +80,7 @@ def collide_and_drift(
     # outputs
     v_out: wp.array(dtype=wp.vec2),
     x_new: wp.array(dtype=wp.vec2),
+    fix: Backstop,
 ):
     """Collisions of fluid pairs, then drift (replaces the drift of ``correct_and_drift``).
 
@@ -79,7 +90,9 @@ def collide_and_drift(
     particles carry p = 0, so nothing else stops two of them from meeting. Equal masses: momentum
     is kept. The drift of ``correct_and_drift`` is then done again here (one cheap line, kept so
     that the stage costs nothing when collisions are off).
-    pa.v: V^{n+1} [m/s] of the correction; v_out: after the collisions; x_new = x + dt v_out [m].
+    pa.v: V^{n+1} [m/s] of the correction; v_out: after the collisions; x_new = x + dt v_out [m];
+    fix.contacts[CONTACTS_COLLIDED] counts the particles a collision changed, fix.removed
+    [REMOVED_COLLISIONS] adds the kinetic energy the collisions took out [J/m].
     """
     i = wp.tid()
     x = pa.x
@@ -104,6 +117,10 @@ def collide_and_drift(
     v_new = v_i + dv
     v_out[i] = v_new
     x_new[i] = x_i + d * v_new
+    if dv[0] != 0.0 or dv[1] != 0.0:
+        wp.atomic_add(fix.contacts, CONTACTS_COLLIDED, 1)
+        lost = 0.5 * fix.mass * (wp.dot(v_i, v_i) - wp.dot(v_new, v_new))
+        wp.atomic_add(fix.removed, REMOVED_COLLISIONS, wp.float64(lost))
 
 
 @wp.func
@@ -115,10 +132,15 @@ def tank_frame(fix: Backstop, i: int, step: StepInputs):
 @wp.func
 def put_back(fix: Backstop, i: int, q: wp.vec2, u: wp.vec2, hit: int, escaped: int, step: StepInputs):
     """Particle i back from the tank frame (q [m], u [m/s]: tank_frame's, corrected) and the counts
-    (slots CONTACTS_*): put back (hit), of them inner fluid, through a wall (escaped)."""
+    (slots CONTACTS_*): put back (hit), of them inner fluid, through a wall (escaped), the velocity
+    clipped (u changed; the kinetic energy that took out into fix.removed[REMOVED_BACKSTOP] [J/m])."""
+    u0 = fix.v[i] - step.wall_velocity[0]
     fix.x_new[i] = q + step.tank_offset[0]
     fix.v[i] = u + step.wall_velocity[0]
     contacts = fix.contacts
+    if u[0] != u0[0] or u[1] != u0[1]:
+        wp.atomic_add(contacts, CONTACTS_CLIPPED, 1)
+        wp.atomic_add(fix.removed, REMOVED_BACKSTOP, wp.float64(0.5 * fix.mass * (wp.dot(u0, u0) - wp.dot(u, u))))
     if escaped != 0:
         wp.atomic_add(contacts, CONTACTS_THROUGH, 1)
     if hit != 0:

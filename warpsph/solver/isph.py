@@ -117,6 +117,7 @@ class ISPHSolver:
             pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr)
             fix = correction.Backstop()
             fix.x_new, fix.v, fix.row_type, fix.contacts = self.x_new, s.v, s.row_type, s.wall_contacts
+            fix.removed, fix.mass = s.removed_energy, float(m.params.rho * m.dx * m.dx)
             c = self._bundles = (s, pa, st, fix)
         return c
 
@@ -220,11 +221,11 @@ class ISPHSolver:
     def correct(self, s: State):
         m, pa, nl, st = self.model, self.particles(s), self.nl, self.inputs(s)
         self._launch(correction.correct_and_drift, m.n_fluid, [pa, nl, self.v_star, st, m.params], [s.v, self.x_new])
+        fix = self._bundle(s)[3]  # x_new, s.v, s.row_type, s.wall_contacts, s.removed_energy
         if self.collide:
             self._launch(correction.collide_and_drift, m.n_fluid, [pa, nl, st, m.params],
-                         [self.v_collided, self.x_new])
+                         [self.v_collided, self.x_new, fix])
             wp.copy(s.v, self.v_collided, count=m.n_fluid)
-        fix = self._bundle(s)[3]  # x_new, s.v, s.row_type, s.wall_contacts
         self._launch(correction.keep_inside_tank, m.n_fluid, [st, self.tank_solids, m.params], [fix])
         if m.thin_plates:
             self._launch(correction.keep_off_thin_plates, m.n_fluid, [s.x, st, self.tank_solids, m.params], [fix])

@@ -30,10 +30,37 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
         "max_pressure": float(st[diagnostics.STAT_MAX_P]),
         "collapsed": int(st[diagnostics.STAT_PAIRED]),
         "neighbor_overflow": int(solver.overflow.numpy()[0]),
-        "wall_contacts": int(wc[correction.CONTACTS_PUT_BACK]),
-        "wall_contacts_inner": int(wc[correction.CONTACTS_INNER]),
-        "wall_escapes": int(wc[correction.CONTACTS_THROUGH]),
+        **{k: v for k, v in crutch_counts(s).items() if k != "energy_removed"},
     }
+
+
+COUNTS = {"wall_contacts": correction.CONTACTS_PUT_BACK, "wall_contacts_inner": correction.CONTACTS_INNER,
+          "wall_escapes": correction.CONTACTS_THROUGH, "wall_clips": correction.CONTACTS_CLIPPED,
+          "collisions": correction.CONTACTS_COLLIDED}
+ENERGIES = {"backstop": correction.REMOVED_BACKSTOP, "collisions": correction.REMOVED_COLLISIONS}
+
+
+def crutch_counts(s: State) -> dict:
+    """What held the fluid besides the pressure, since the start (a host read): the backstop's
+    put-backs (all, inner fluid), the steps that ended in a solid, the particle-steps whose wall-ward
+    velocity it took (``wall_clips``), those a pair collision changed (``collisions``), and the
+    kinetic energy each took out, ``energy_removed`` [J/m, per unit depth]."""
+    wc = s.wall_contacts.numpy()
+    e = s.removed_energy.numpy()
+    return {**{k: int(wc[slot]) for k, slot in COUNTS.items()},
+            "energy_removed": {k: float(e[slot]) for k, slot in ENERGIES.items()}}
+
+
+def restore_crutch_counts(s: State, scalars: dict) -> None:
+    """Put crutch_counts' values back from a checkpoint's scalars (absent ones: 0)."""
+    wc = np.zeros(correction.N_CONTACTS, dtype=np.int32)
+    for k, slot in COUNTS.items():
+        wc[slot] = int(scalars.get(k, 0))
+    s.wall_contacts.assign(wc)
+    e = np.zeros(correction.N_REMOVED, dtype=np.float64)
+    for k, slot in ENERGIES.items():
+        e[slot] = float(scalars.get(f"energy_removed_{k}", 0.0))
+    s.removed_energy.assign(e)
 
 
 def free_surface_flags(solver, s: State) -> np.ndarray:
