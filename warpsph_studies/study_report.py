@@ -118,7 +118,10 @@ def collect(runs_dir: str, window_start: float = 5 * PERIOD) -> list[dict]:
             rec = {"spacing": tag, "case": case, "dir": d, "status": sm.get("status", "missing"),
                    "sim_time": float(pr["t"][-1]) if len(pr["t"]) else 0.0, "diagnosis": sm.get("diagnosis", ""),
                    "particles": sm.get("particles", {}), "wall_time_s": sm.get("wall_time_s"),
-                   "device": sm.get("device_name", ""), "wall_contacts": sm.get("wall_contacts"), **fl}
+                   "device": sm.get("device_name", ""), "wall_contacts": sm.get("wall_contacts"),
+                   # what held the fluid besides the pressure (summary.json; absent in runs before 2026-12-20)
+                   "wall_clips": sm.get("wall_clips"), "collisions": sm.get("collisions"),
+                   "energy_removed": sm.get("energy_removed"), **fl}
             if case == "no_baffle":
                 base = rec.get("amplitude")
             rec["reduction"] = (1 - rec["amplitude"] / base) if base and rec.get("amplitude") is not None \
