@@ -54,13 +54,40 @@ BOUNDARIES = {"particles": 0, "volume-maps": 2}  # Akinci et al. 2012; Bender et
 
 
 STILL = {"length": 0.8, "height": 0.4, "depth": 0.3, "dx": 0.0125}  # cases/still_tank.toml
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SWAY_PERIOD, SWAY_SPACING = 2.0, 0.02  # [s] far from resonance (T_1 = 1.445 s: s = 0.72 w_1), [m]
+
+
+def sway_tank() -> dict:
+    """cases/sloshing.toml's tank, water, probe and sway amplitude (read from the file): length, height,
+    depth, amplitude [m], probe_z [m] (its p_wall probe, on the right wall)."""
+    from warpsph.config import tomllib
+
+    with open(os.path.join(ROOT, "cases", "sloshing.toml"), "rb") as f:
+        c = tomllib.load(f)
+    probe = next(p for p in c["probes"] if p["name"] == "p_wall")
+    return {"length": c["tank"]["length"], "height": c["tank"]["height"], "depth": c["fluid"][0]["max"][1],
+            "amplitude": c["motion"]["amplitude"], "probe_z": probe["position"][1]}
+
+
+def sway_motion(t: float, amplitude: float, period: float, ramp: float) -> tuple[float, float]:
+    """(x [m], v [m/s]) of the tank: x = r(t) A sin(2 pi t / T), r our quintic smooth start over ``ramp``
+    (warpsph.motion.TankMotion: the same formula)."""
+    w = 2.0 * math.pi / period
+    f, df = amplitude * math.sin(w * t), amplitude * w * math.cos(w * t)
+    if ramp <= 0.0 or t >= ramp:
+        return f, df
+    u = t / ramp
+    r, dr = u**3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2 / ramp
+    return r * f, dr * f + r * df
 
 
 def scene(method: str, ratio: int, end: float, max_error: float, boundary: str = "particles",
-          problem: str = "dam_break") -> dict:
-    """The dam break (spacing a / ratio) or the still tank (cases/still_tank.toml's: 0.8 m x 0.4 m,
-    0.3 m of water, dx = 12.5 mm) as a SPlisHSPlasH scene (JSON)."""
-    dx = A / ratio if problem == "dam_break" else STILL["dx"]
+          problem: str = "dam_break", spacing: float | None = None) -> dict:
+    """The dam break (spacing a / ratio), the still tank (cases/still_tank.toml's: 0.8 m x 0.4 m,
+    0.3 m of water, dx = 12.5 mm) or the swayed tank (cases/sloshing.toml's, closed, its box animated:
+    ``"isAnimated": true``, moved by the driver every step) as a SPlisHSPlasH scene (JSON)."""
+    dx = A / ratio if problem == "dam_break" else STILL["dx"] if problem == "still_tank" else spacing
     solver = {"minIterations": 2, "maxIterations": 100, "maxError": max_error}
     conf = {"pause": False, "sim2D": True, "particleRadius": dx / 2, "simulationMethod": METHODS[method],
             "gravitation": [0, -G, 0], "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 0.005,
@@ -72,23 +99,37 @@ def scene(method: str, ratio: int, end: float, max_error: float, boundary: str =
     res = int(min(200, max(30, 1.5 * ratio)))
     if problem == "dam_break":  # tank 4a x 4a (open: the box's lid is far above the column), column a x 2a
         L, H, W, D = 4 * A, 4 * A, A, 2 * A
-    else:
+    elif problem == "still_tank":
         L, H, W, D = STILL["length"], STILL["height"], STILL["length"], STILL["depth"]
+    else:  # the closed tank of cases/sloshing.toml (the box has its lid), full of water to the depth
+        tank = sway_tank()
+        L, H, W, D = tank["length"], tank["height"], tank["length"], tank["depth"]
+        res = int(min(200, max(30, 3 * L / dx)))
+    rigid = {"geometryFile": os.path.join(_data_dir(), "models", "UnitBox.obj"),
+             "translation": [L / 2, H / 2, 0], "scale": [L, H, 1], "isDynamic": False,
+             "isWall": True, "mapInvert": True, "mapThickness": 0.0, "mapResolution": [res, res, 20]}
+    block = {"denseMode": 0, "start": [0.0, 0.0, -1], "end": [W, D, 1], "translation": [0, 0, 0], "scale": [1, 1, 1]}
+    if problem == "sway":
+        # SPlisHSPlasH seeds a block a full spacing in from its corner and keeps the fluid a spacing off
+        # the wall's particles, we half a spacing: the box and the block half a spacing larger on each
+        # side give our lattice (dx/2 .. L - dx/2, 60 x 18 at 20 mm) and the fluid's edge on the walls
+        rigid["scale"] = [L + dx, H + dx, 1]
+        block.update({"start": [-dx / 2, -dx / 2, -1], "end": [L + dx / 2, D + dx / 2, 1]})
+        rigid["isAnimated"] = True  # its boundary particles follow the body's position and velocity
     return {
         "Configuration": conf,
         "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 1, "Standard viscosity": {"viscosity": 1e-6}}],
-        "RigidBodies": [{"geometryFile": os.path.join(_data_dir(), "models", "UnitBox.obj"),
-                         "translation": [L / 2, H / 2, 0], "scale": [L, H, 1], "isDynamic": False,
-                         "isWall": True, "mapInvert": True, "mapThickness": 0.0, "mapResolution": [res, res, 20]}],
-        "FluidBlocks": [{"denseMode": 0, "start": [0.0, 0.0, -1], "end": [W, D, 1],
-                         "translation": [0, 0, 0], "scale": [1, 1, 1]}],
+        "RigidBodies": [rigid],
+        "FluidBlocks": [block],
     }
 
 
-def _simulate(scene_dict: dict, every: float, sample) -> dict:
+def _simulate(scene_dict: dict, every: float, sample, each_step=None) -> dict:
     """Run a scene to its end (``SimulatorBase.run``), calling sample(fluid_model, t, rec) every
     ``every`` seconds of simulated time. Returns rec: steps, particles, wall_s (the loop, the
-    sampling's own time taken off), sample_s, and what sample added."""
+    sampling's own time taken off), sample_s, and what sample added. each_step(base, t, rec): called
+    after every step before the sampling (it stays in the wall time: the animated wall's driver);
+    rec["loop_start"] is the loop's start on time.perf_counter's clock."""
     import pysplishsplash as sph
 
     work = tempfile.mkdtemp(prefix="splishsplash_")
@@ -103,6 +144,8 @@ def _simulate(scene_dict: dict, every: float, sample) -> dict:
     def on_step():
         rec["steps"] += 1
         t = sph.TimeManager.getCurrent().getTime()
+        if each_step is not None:
+            each_step(base, float(t), rec)
         if t + 1e-9 >= nxt[0]:
             t0 = time.perf_counter()
             fm = sph.Simulation.getCurrent().getFluidModel(0)
@@ -112,7 +155,7 @@ def _simulate(scene_dict: dict, every: float, sample) -> dict:
             rec["sample_s"] += time.perf_counter() - t0
 
     base.setTimeStepCB(on_step)
-    t0 = time.perf_counter()
+    t0 = rec["loop_start"] = time.perf_counter()
     base.run()  # the simulation is gone afterwards: everything is read in on_step
     rec["wall_s"] = time.perf_counter() - t0 - rec["sample_s"]
     return rec
@@ -171,6 +214,221 @@ def _still_record(peer, version, method, rec, wall, end, dx) -> dict:
     }
 
 
+# ----------------------------------------------------------------- the swayed tank
+SWAY_EVERY = 0.02  # [s] sampling interval
+SWAY_SETTLE = 1.0  # [s] SPlisHSPlasH's tank held still before the motion (its lattice start settles)
+
+
+def wall_tops(x, y, length: float, dx: float, depth: float) -> tuple[float, float]:
+    """(right, left) free-surface elevation at the walls [m]: the highest fluid particle within one
+    spacing of each wall, plus dx/2 (the top row sits half a spacing below the surface), minus the
+    rest depth; x in the tank frame. NaN where no particle is there."""
+    out = []
+    for near in (x >= length - dx, x <= dx):
+        out.append(float(y[near].max() + dx / 2 - depth) if near.any() else float("nan"))
+    return out[0], out[1]
+
+
+def near_pressure(x, y, p, px: float, pz: float, dx: float) -> float:
+    """The fluid particles' pressure near the point (px, pz) [Pa], a Shepard average with the weight
+    (1 - (r/R)^2)^3 over R = 2 dx (the same estimator for both solvers); NaN with no particle there.
+    Read two spacings in from the wall: DFSPH's particles by an Akinci wall carry more (in the settled
+    tank at 20 mm, 0.06 m under the surface: +52 % on the wall, +15 % one spacing in, +2 % two in,
+    against hydrostatics)."""
+    import numpy as np
+
+    r2 = ((x - px) ** 2 + (y - pz) ** 2) / (2 * dx) ** 2
+    w = np.clip(1.0 - r2, 0.0, None) ** 3
+    return float((w * p).sum() / w.sum()) if w.sum() > 0 else float("nan")
+
+
+def pressure_amplitude(x: float, z: float, s: float, amplitude: float, length: float, depth: float,
+                       terms: int = 2000) -> float:
+    """Steady dynamic pressure [Pa] at (x, z) (tank frame, x from the left wall) under x = A sin(s t),
+    the coefficient of sin(s t): rho A s^2 [x - L/2 - sum_{n odd} 4/(L k_n^2) s^2/(w_n^2 - s^2)
+    cos(k_n x) cosh(k_n z)/cosh(k_n h)] (linear potential flow; on the walls it is
+    warpsph_studies.linear_sloshing.wall_pressure_amplitude, -it on the left, +it on the right)."""
+    from warpsph_studies.linear_sloshing import G, RHO, _odd_modes
+
+    total = x - length / 2.0
+    for k, w2 in _odd_modes(length, depth, G, terms):
+        ratio = math.exp(k * (z - depth)) * (1.0 + math.exp(-2.0 * k * z)) / (1.0 + math.exp(-2.0 * k * depth))
+        total -= 4.0 / (length * k * k) * s * s / (w2 - s * s) * math.cos(k * x) * ratio
+    return RHO * amplitude * s * s * total
+
+
+def sway_theory(period: float, tank: dict, dx: float) -> dict:
+    """Linear potential flow (warpsph_studies.linear_sloshing) for x = A sin(s t) in this tank: the
+    steady wall elevation (right wall: +coefficient sin(s t), left wall: -), the dynamic pressure at
+    the probe (the right wall at the probe's height, +) and two spacings in from it (where the
+    particles' pressure is read: ``near_pressure``), and the mode-1 period."""
+    from warpsph_studies.linear_sloshing import natural_frequency, wall_elevation_amplitude, wall_pressure_amplitude
+
+    L, h, a, z = tank["length"], tank["depth"], tank["amplitude"], tank["probe_z"]
+    s = 2 * math.pi / period
+    return {"s_rad_per_s": s, "mode1_period_s": 2 * math.pi / natural_frequency(1, L, h),
+            "wall_elevation_m": wall_elevation_amplitude(s, a, L, h, terms=20000),
+            "p_wall_pa": wall_pressure_amplitude(z, s, a, L, h), "p_probe_x_m": L - 2 * dx,
+            "p_probe_pa": pressure_amplitude(L - 2 * dx, z, s, a, L, h),
+            "p_rigid_wall_pa": 1000.0 * a * s * s * L / 2}
+
+
+def sway_fit(t, y, period: float, window: tuple[float, float], tank: dict) -> dict:
+    """The steady response over ``window`` [s]: as our sway check (warpsph_studies.linear_sloshing.sway),
+    the least-squares fit c + d t + a sin(s t) + b cos(s t) + the free mode 1 (its frequency fitted
+    near w_1: the start leaves it), and the plain c + a sin + b cos beside it."""
+    import numpy as np
+
+    from warpsph_studies.linear_sloshing import fit_frequency, fit_sinusoids, natural_frequency
+
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9) & np.isfinite(y)
+    if window[1] - window[0] < period - 1e-9 or sel.sum() < 20:
+        return {"amplitude": float("nan")}
+    tw, yw = t[sel], y[sel]
+    s, w1 = 2 * math.pi / period, natural_frequency(1, tank["length"], tank["depth"])
+    w_free = fit_frequency(tw, yw, w1, fixed=[s], trend=True)
+    c, res = fit_sinusoids(tw, yw, [s, w_free], trend=True)
+    c0, _ = fit_sinusoids(tw, yw, [s])
+    return {"window_s": [float(tw[0]), float(tw[-1])], "amplitude": float(math.hypot(c[2], c[3])),
+            "sin_coefficient": float(c[2]), "cos_coefficient": float(c[3]),
+            "free_mode_amplitude": float(math.hypot(c[4], c[5])), "free_mode_period_s": 2 * math.pi / w_free,
+            "drift_per_s": float(c[1]), "fit_rms": res, "amplitude_plain": float(math.hypot(c0[1], c0[2])),
+            "mean": float(np.mean(yw)), "half_range": float(0.5 * (yw.max() - yw.min()))}
+
+
+def _sway_record(peer, version, method, rec, wall, end, dx, period, tank) -> dict:
+    """The record of a sway run: the series (rounded), the fits over the last two
+    forcing periods (after the ramp) against linear theory."""
+    theory = sway_theory(period, tank, dx)
+    window = (max(period, end - 2 * period), end)  # the ramp is one period
+    fits, rel = {}, {}
+    eta, p, pw = theory["wall_elevation_m"], theory["p_probe_pa"], theory["p_wall_pa"]
+    for name, sign, ref in (("eta_right", 1, eta), ("eta_left", -1, eta), ("p_probe", 1, p),
+                            ("eta_right_gauge", 1, eta), ("eta_left_gauge", -1, eta), ("p_wall_probe", 1, pw)):
+        if name not in rec:
+            continue
+        f = sway_fit(rec["t"], rec[name], period, window, tank)
+        f["theory_sin_coefficient"] = sign * ref
+        fits[name] = f
+        rel[name] = f["amplitude"] / ref - 1.0
+    digits = {"p": 1, "e": 5, "t": 7}  # pressures to 0.1 Pa, elevations to 0.01 mm, the tank's x to 0.1 um
+    series = {k: [round(v, digits[k[0]]) if math.isfinite(v) else None for v in rec[k]]
+              for k in SWAY_SERIES if k in rec}
+    return {
+        "peer": peer, "version": version, "method": method, "case": "sway", "spacing_m": dx, "end_s": end,
+        "tank": tank, "period_s": period, "ramp_s": period, "sampling_s_interval": SWAY_EVERY,
+        "particles": {"fluid": rec["particles"]}, "steps": rec["steps"], "wall_s": wall, "wall_s_per_sim_s": wall / end,
+        "theory": theory, "fit": fits, "amplitude_vs_theory": rel,
+        "t": [round(v, 4) for v in rec["t"]], **series,
+    }
+
+
+SWAY_SERIES = ("tank_x", "eta_right", "eta_left", "p_probe", "eta_right_gauge", "eta_left_gauge", "p_wall_probe")
+
+
+def _child_sway(method: str, end: float, max_error: float, boundary: str, spacing: float, period: float,
+                settle: float = SWAY_SETTLE) -> dict:
+    """The swayed tank, in this process. The box is an animated body whose position and velocity the
+    driver sets after every step (our motion, one period of smooth start), its boundary particles
+    moved at once (``SimulatorBase.updateBoundaryParticles``). The tank is held still for ``settle``
+    seconds first (the lattice start splashes: the whole column leaps by 3 cm); the record's time,
+    steps and wall time start with the motion (the settling's own beside them). Every 20 ms: the box's
+    displacement, the wall elevations and (DFSPH) the pressure near the probe, in the tank frame."""
+    import numpy as np
+
+    import pysplishsplash as sph
+
+    tank = sway_tank()
+    L, H, D, dx = tank["length"], tank["height"], tank["depth"], spacing
+    last = {"t": 0.0, "h": 0.0}  # the last step's end and size
+
+    def each_step(base, t, rec):  # the box at x(t), v(t): the next step sees the wall where the tank is now
+        last["h"], last["t"] = t - last["t"], t
+        if t < settle:
+            return
+        if "settle_clock" not in rec:  # the motion starts
+            rec.update(settle_clock=time.perf_counter(), settle_sample_s=rec["sample_s"], settle_steps=rec["steps"] - 1)
+        x, v = sway_motion(t - settle, tank["amplitude"], period, period)
+        body = sph.Simulation.getCurrent().getBoundaryModel(0).getRigidBodyObject()
+        body.setPosition([L / 2 + x, H / 2, 0.0])
+        body.setVelocity([v, 0.0, 0.0])
+        if sph.Simulation.getCurrent().getBoundaryHandlingMethod() == BOUNDARIES["particles"]:
+            base.updateBoundaryParticles(False)
+
+    def sample(fm, t, rec):
+        if t < settle - 1e-9:
+            return
+        n = fm.numActiveParticles()
+        pos = np.array(fm.getFieldBuffer("position"))[:n]
+        body = sph.Simulation.getCurrent().getBoundaryModel(0).getRigidBodyObject()
+        x_tank = float(body.getPosition()[0]) - L / 2  # where SPlisHSPlasH has the box
+        xr, y = pos[:, 0] - x_tank, pos[:, 1]
+        right, left = wall_tops(xr, y, L, dx, D)
+        for k, v in (("t", t - settle), ("tank_x", x_tank), ("eta_right", right), ("eta_left", left)):
+            rec.setdefault(k, []).append(v)
+        if method == "dfsph":  # p = rho0 (p/rho^2 of the density solve / h^2 + that of the divergence solve / h):
+            # the warm start keeps them times h^2 (the next step's size: the density solve runs after
+            # the step size's update) and times h (this step's)
+            h_next = sph.TimeManager.getCurrent().getTimeStepSize()
+            p = 1000.0 * (np.array(fm.getFieldBuffer("p / rho^2"))[:n] / h_next**2
+                          + np.array(fm.getFieldBuffer("p_v / rho^2"))[:n] / last["h"])
+            rec.setdefault("p_probe", []).append(near_pressure(xr, y, p, L - 2 * dx, tank["probe_z"], dx))
+
+    rec = _simulate(scene(method, 0, settle + end, max_error, boundary, problem="sway", spacing=spacing), SWAY_EVERY,
+                    sample, each_step)
+    settle_wall = rec["settle_clock"] - rec["loop_start"] - rec["settle_sample_s"]
+    rec["steps"] -= rec["settle_steps"]
+    out = _sway_record("SPlisHSPlasH", _version(), method.upper(), rec, rec["wall_s"] - settle_wall, end, dx, period,
+                       tank)
+    out.update({"settle_s": settle, "settle_wall_s": settle_wall, "settle_steps": rec["settle_steps"]})
+    return out
+
+
+def run_ours_sway(end: float, spacing: float = SWAY_SPACING, period: float = SWAY_PERIOD, device: str = "cpu") -> dict:
+    """cases/sloshing.toml swayed at ``period`` (one period of ramp), to ``end``, through the Python API,
+    sampled as the peer is (every 20 ms: the same wall elevation and pressure estimators from the
+    particles, and our own eta_right / eta_left wave gauges and p_wall probe beside them)."""
+    import numpy as np
+
+    from warpsph import __version__
+    from warpsph.config import load_case
+    from warpsph.simulation import Simulation, Unstable
+
+    tank = sway_tank()
+    L, D = tank["length"], tank["depth"]
+    case = load_case(os.path.join(ROOT, "cases", "sloshing.toml"),
+                     ["output.snapshots=false", f"time.end={end!r}", f"particles.spacing={spacing!r}",
+                      f"motion.period={period!r}", f"motion.ramp={period!r}"])
+    sim = Simulation(case, device)
+    nf, dx = sim.model.n_fluid, case.particles.spacing
+    rec = {k: [] for k in ("t", *SWAY_SERIES)}
+    rec["particles"] = nf
+    wall, status = 0.0, "completed"
+    for t in np.arange(0.0, end + 1e-9, SWAY_EVERY):
+        t0 = time.perf_counter()
+        try:
+            sim.advance(float(t))
+        except Unstable as err:
+            status = f"stopped at t = {sim.state.t:.3f} s: {err}"
+            break
+        wall += time.perf_counter() - t0
+        d = sim.particles()
+        x_tank = sim.tank_offset()
+        xr, y = d["x"][:nf, 0] - x_tank, d["x"][:nf, 1]
+        right, left = wall_tops(xr, y, L, dx, D)
+        probes = sim.probe_values()
+        for k, v in (("t", sim.state.t), ("tank_x", x_tank), ("eta_right", right), ("eta_left", left),
+                     ("p_probe", near_pressure(xr, y, d["p"][:nf], L - 2 * dx, tank["probe_z"], dx)),
+                     ("eta_right_gauge", probes["eta_right"] - D), ("eta_left_gauge", probes["eta_left"] - D),
+                     ("p_wall_probe", probes["p_wall"])):
+            rec[k].append(float(v))
+    rec["steps"] = sim.state.step
+    out = _sway_record("warpsph", __version__, "ISPH (cases/sloshing.toml)", rec, wall, end, dx, period, tank)
+    out.update({"status": status, "device": device})
+    return out
+
+
 def run_ours_still(end: float, device: str = "cpu") -> dict:
     """cases/still_tank.toml to ``end`` through the Python API, sampled as the peer is."""
     import numpy as np
@@ -209,15 +467,16 @@ def _version() -> str:
 
 
 def run(method: str, ratio: int, end: float, max_error: float, threads: int, boundary: str = "particles",
-        problem: str = "dam_break") -> dict:
-    """One run in a child process (the GL dispatch preloaded where the system has one); its record."""
+        problem: str = "dam_break", spacing: float = SWAY_SPACING, period: float = SWAY_PERIOD) -> dict:
+    """One run in a child process (the GL dispatch preloaded where the system has one); its record.
+    spacing, period: the swayed tank's only."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
     if os.path.exists(SYSTEM_GLDISPATCH) and SYSTEM_GLDISPATCH not in env.get("LD_PRELOAD", ""):
         env["LD_PRELOAD"] = (SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
     cmd = [sys.executable, "-m", "benchmarks.peers.splishsplash", "--child", method, str(ratio), repr(end),
-           repr(max_error), boundary, problem]
+           repr(max_error), boundary, problem, repr(spacing), repr(period)]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=root)
     if p.returncode != 0:
@@ -265,8 +524,12 @@ def main(argv=None) -> int:
     if argv[:1] == ["--child"]:
         method, ratio, end, max_error, boundary, problem = argv[1], int(argv[2]), float(argv[3]), float(argv[4]), \
             argv[5], argv[6]
-        child = _child(method, ratio, end, max_error, boundary) if problem == "dam_break" else \
-            _child_still(method, end, max_error, boundary)
+        if problem == "dam_break":
+            child = _child(method, ratio, end, max_error, boundary)
+        elif problem == "still_tank":
+            child = _child_still(method, end, max_error, boundary)
+        else:
+            child = _child_sway(method, end, max_error, boundary, float(argv[7]), float(argv[8]))
         print(json.dumps(child))
         return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -277,9 +540,13 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--boundary", default="particles", choices=sorted(BOUNDARIES),
                     help="walls: boundary particles (Akinci et al. 2012) or volume maps (Bender et al. 2019)")
-    ap.add_argument("--problem", default="dam_break", choices=["dam_break", "still_tank"],
-                    help="the dam break (--ratio, --end) or the still tank (cases/still_tank.toml, --end 2)")
-    ap.add_argument("--ours", action="store_true", help="run cases/dam_break.toml beside them (same spacing, end)")
+    ap.add_argument("--problem", default="dam_break", choices=["dam_break", "still_tank", "sway"],
+                    help="the dam break (--ratio, --end), the still tank (cases/still_tank.toml, --end 2) or the "
+                         "swayed tank (cases/sloshing.toml at --period, --spacing; --end 3 periods)")
+    ap.add_argument("--spacing", type=float, default=SWAY_SPACING, help="sway: particle spacing [m] (default 0.02)")
+    ap.add_argument("--period", type=float, default=SWAY_PERIOD,
+                    help="sway: forcing period T [s] (default 2.0; one period of smooth start)")
+    ap.add_argument("--ours", action="store_true", help="run our case beside them (same spacing, end)")
     ap.add_argument("--out", default=None, help="JSON record (default: print only)")
     a = ap.parse_args(argv)
     runs = []
@@ -288,6 +555,13 @@ def main(argv=None) -> int:
         runs += [run(m, 0, end, a.max_error, a.threads, a.boundary, problem="still_tank") for m in a.method]
         if a.ours:
             runs.append(run_ours_still(end))
+        a.ratio = []
+    if a.problem == "sway":
+        end = a.end if a.end != 0.25 else 3 * a.period
+        runs += [run(m, 0, end, a.max_error, a.threads, a.boundary, problem="sway", spacing=a.spacing, period=a.period)
+                 for m in a.method]
+        if a.ours:
+            runs.append(run_ours_sway(end, a.spacing, a.period))
         a.ratio = []
     for ratio in a.ratio:
         runs += [run(m, ratio, a.end, a.max_error, a.threads, a.boundary) for m in a.method]
@@ -299,6 +573,18 @@ def main(argv=None) -> int:
     for r in runs:
         if r.get("status") != "completed":
             print(f"{r['method']}: {r['status']}\n{r.get('stderr_tail', '')}", file=sys.stderr)
+            continue
+        if r["case"] == "sway":
+            th = r["theory"]
+            line = (f"{r['peer']} {r['version']} {r['method']} sway T = {r['period_s']:g} s: "
+                    f"{r['particles']['fluid']} fluid, {r['steps']} steps, {r['wall_s']:.2f} s wall for "
+                    f"{r['end_s']:g} s; wall elevation (theory {1000 * th['wall_elevation_m']:.2f} mm)")
+            for k, v in r["amplitude_vs_theory"].items():
+                amp = r["fit"][k]["amplitude"]
+                line += f"; {k} " + (f"{amp:.1f} Pa" if k.startswith("p_") else f"{1000 * amp:.2f} mm")
+                line += f" ({100 * v:+.1f} %)"
+            print(line + f" (pressure theory {th['p_probe_pa']:.1f} Pa at x = {th['p_probe_x_m']:g} m, "
+                         f"{th['p_wall_pa']:.1f} Pa on the wall)")
             continue
         if r["case"] == "still_tank":
             print(f"{r['peer']} {r['version']} {r['method']} still tank: {r['particles']['fluid']} fluid, {r['steps']} steps, "
