@@ -74,3 +74,21 @@ def test_sway_pressure_series_meets_the_walls():
     assert pressure_amplitude(L / 2, 0.1, s, a, L, h) == pytest.approx(0.0, abs=1e-9)
     slow = 1e-3
     assert pressure_amplitude(1.0, 0.2, slow, a, L, h) == pytest.approx(1000 * a * slow**2 * 0.4, rel=1e-5)
+
+
+def test_linear_transient_meets_the_steady_elevation():
+    """Linear theory from rest under our smooth start: after the ramp, the fit of the forced part is the
+    steady series (the free mode 1 fitted beside it, at T_1), the left wall the right's negative."""
+    import numpy as np
+
+    from benchmarks.peers.splishsplash import linear_wall_elevation, sway_fit, sway_tank, sway_theory
+
+    tank = sway_tank()
+    t = np.arange(0.0, 6.0 + 1e-9, 0.02)
+    eta = linear_wall_elevation(t, 2.0, tank)
+    th = sway_theory(2.0, tank, 0.02)
+    f = sway_fit(t, eta, 2.0, (2.0, 6.0), tank)
+    assert f["sin_coefficient"] == pytest.approx(th["wall_elevation_m"], rel=0.01)
+    assert abs(f["cos_coefficient"]) < 0.01 * th["wall_elevation_m"]
+    assert f["free_mode_period_s"] == pytest.approx(th["mode1_period_s"], rel=0.01)
+    assert f["fit_rms"] < 1e-4 and eta[0] == 0.0

@@ -31,6 +31,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -70,16 +71,15 @@ def sway_tank() -> dict:
             "amplitude": c["motion"]["amplitude"], "probe_z": probe["position"][1]}
 
 
-def sway_motion(t: float, amplitude: float, period: float, ramp: float) -> tuple[float, float]:
-    """(x [m], v [m/s]) of the tank: x = r(t) A sin(2 pi t / T), r our quintic smooth start over ``ramp``
-    (warpsph.motion.TankMotion: the same formula)."""
-    w = 2.0 * math.pi / period
-    f, df = amplitude * math.sin(w * t), amplitude * w * math.cos(w * t)
-    if ramp <= 0.0 or t >= ramp:
-        return f, df
-    u = t / ramp
-    r, dr = u**3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2 / ramp
-    return r * f, dr * f + r * df
+def sway_motion(t: float, amplitude: float, period: float, ramp: float) -> tuple[float, float, float]:
+    """(x [m], v [m/s], a [m/s^2]) of the tank: x = r(t) A sin(2 pi t / T), r the quintic smooth start
+    over ``ramp``: our own motion (warpsph.motion.TankMotion)."""
+    from types import SimpleNamespace
+
+    from warpsph.motion import TankMotion
+
+    return TankMotion(SimpleNamespace(kind="sine", frame="inertial", amplitude=amplitude, period=period,
+                                      phase=0.0, ramp=ramp)).state(t)
 
 
 def scene(method: str, ratio: int, end: float, max_error: float, boundary: str = "particles",
@@ -273,6 +273,28 @@ def sway_theory(period: float, tank: dict, dx: float) -> dict:
             "p_rigid_wall_pa": 1000.0 * a * s * s * L / 2}
 
 
+def linear_wall_elevation(t, period: float, tank: dict, terms: int = 200):
+    """The right wall's elevation [m] of linear potential flow from rest under our motion (the smooth
+    start included), at the times t: each odd mode an undamped oscillator
+    eta_n'' + w_n^2 eta_n = -(4/L) tanh(k_n h)/k_n x''(t) (its steady part is wall_elevation_amplitude's
+    term), by Duhamel's integral over 1 ms steps. The left wall's is its negative. The free mode 1 that
+    the start leaves is what the fits' ``free_mode_amplitude`` reads in the solvers."""
+    import numpy as np
+
+    from warpsph_studies.linear_sloshing import G, _odd_modes
+
+    t = np.asarray(t, dtype=float)
+    dt = 1e-3
+    tau = np.arange(0.0, t.max() + dt, dt)
+    acc = np.array([sway_motion(x, tank["amplitude"], period, period)[2] for x in tau])
+    eta = np.zeros_like(tau)
+    for k, w2 in _odd_modes(tank["length"], tank["depth"], G, terms):
+        w, c = math.sqrt(w2), -(4.0 / tank["length"]) * math.tanh(k * tank["depth"]) / k
+        sin_int, cos_int = np.cumsum(np.sin(w * tau) * acc) * dt, np.cumsum(np.cos(w * tau) * acc) * dt
+        eta += c / w * (np.sin(w * tau) * cos_int - np.cos(w * tau) * sin_int)
+    return np.interp(t, tau, eta)
+
+
 def sway_fit(t, y, period: float, window: tuple[float, float], tank: dict) -> dict:
     """The steady response over ``window`` [s]: as our sway check (warpsph_studies.linear_sloshing.sway),
     the least-squares fit c + d t + a sin(s t) + b cos(s t) + the free mode 1 (its frequency fitted
@@ -315,6 +337,9 @@ def _sway_record(peer, version, method, rec, wall, end, dx, period, tank) -> dic
     digits = {"p": 1, "e": 5, "t": 7}  # pressures to 0.1 Pa, elevations to 0.01 mm, the tank's x to 0.1 um
     series = {k: [round(v, digits[k[0]]) if math.isfinite(v) else None for v in rec[k]]
               for k in SWAY_SERIES if k in rec}
+    if rec["t"]:  # linear theory's own record from rest, fitted alike: its free mode is undamped
+        theory["fit_wall_elevation"] = sway_fit(rec["t"], linear_wall_elevation(rec["t"], period, tank), period,
+                                                window, tank)
     return {
         "peer": peer, "version": version, "method": method, "case": "sway", "spacing_m": dx, "end_s": end,
         "tank": tank, "period_s": period, "ramp_s": period, "sampling_s_interval": SWAY_EVERY,
@@ -349,7 +374,7 @@ def _child_sway(method: str, end: float, max_error: float, boundary: str, spacin
             return
         if "settle_clock" not in rec:  # the motion starts
             rec.update(settle_clock=time.perf_counter(), settle_sample_s=rec["sample_s"], settle_steps=rec["steps"] - 1)
-        x, v = sway_motion(t - settle, tank["amplitude"], period, period)
+        x, v, _ = sway_motion(t - settle, tank["amplitude"], period, period)
         body = sph.Simulation.getCurrent().getBoundaryModel(0).getRigidBodyObject()
         body.setPosition([L / 2 + x, H / 2, 0.0])
         body.setVelocity([v, 0.0, 0.0])
@@ -519,6 +544,12 @@ def run_ours(ratio: int, end: float, device: str = "cpu") -> dict:
     }
 
 
+def dumps(record: dict) -> str:
+    """JSON, one key a line and each list of numbers on one line (the series stay a few lines)."""
+    text = json.dumps(record, indent=1)
+    return re.sub(r"\[([^\[\]{}\"]*)\]", lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--child"]:
@@ -598,7 +629,7 @@ def main(argv=None) -> int:
               + (f"front error against K&O {100 * e:.1f} %" if math.isfinite(e) else "front error: run too short"))
     if a.out:
         with open(a.out, "w") as f:
-            json.dump(record, f, indent=1)
+            f.write(dumps(record) + "\n")
     return 0
 
 
