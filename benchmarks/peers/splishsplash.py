@@ -1,8 +1,9 @@
-"""SPlisHSPlasH (DFSPH, IISPH) on the Koshizuka & Oka dam break and the still tank, headless through
-pysplishsplash, in the record format of our own runs.
+"""SPlisHSPlasH (DFSPH, IISPH) on the Koshizuka & Oka dam break, the still tank and the swayed tank,
+headless through pysplishsplash, in the record format of our own runs.
 
     python -m benchmarks.peers.splishsplash [--method dfsph iisph] [--ratio 10 20 40] [--end 0.25] [--ours]
-        [--threads 2] [--max-error 0.1] [--problem dam_break|still_tank] [--out FILE.json]
+        [--threads 2 [1 ...]] [--max-error 0.1] [--problem dam_break|still_tank|sway] [--spacing 0.02]
+        [--period 2.0] [--out FILE.json]
 
 The problem is ours (cases/dam_break.toml): a column a = 0.146 m wide and 2a high at the left wall of a
 tank 4a long, open above; particle spacing a / ratio (our dx; SPlisHSPlasH's particle radius is half
@@ -16,8 +17,39 @@ loop over the particles every 5 ms) is timed apart and taken off.
 
 The still tank (``--problem still_tank``) is cases/still_tank.toml's (0.8 m x 0.4 m, 0.3 m of water,
 dx = 12.5 mm, 2 s): the largest speed over the last second and the change of the fluid's mean height,
-sampled every 50 ms. The swayed tank is not driven yet (SPlisHSPlasH moves a wall as an animated body
-through a script: to do).
+sampled every 50 ms.
+
+The swayed tank (``--problem sway``) is cases/sloshing.toml's (1.2 m x 0.6 m, closed, 0.36 m of water,
+x = A sin(2 pi t / T), A = 15 mm, one period of our smooth start), swayed far from resonance where
+linear theory holds: T = 2 s (``--period``; T_1 = 1.445 s, s = 0.72 w_1), dx = 20 mm (``--spacing``:
+60 x 18 = 1,080 fluid particles), 3 periods (``--end``). SPlisHSPlasH moves a wall as an animated
+body: the scene's box has ``"isAnimated": true`` (its boundary particles then follow the body and
+the neighbour search treats them as moving), and the driver's time-step callback
+(``SimulatorBase.setTimeStepCB``) sets the body's position and velocity at the new time
+(``Simulation.getCurrent().getBoundaryModel(0).getRigidBodyObject()``: a ``StaticRigidBody``,
+``setPosition``, ``setVelocity``; ``setVelocity`` is ignored unless the body is animated) and moves
+its boundary particles at once (``SimulatorBase.updateBoundaryParticles(False)``; the simulator
+itself would do it only after the next step's fluid update). The box and the fluid block are half a
+spacing larger on each side than the tank (SPlisHSPlasH seeds a block a full spacing in from its
+corner and its fluid keeps a spacing off the wall's particles: with it, our lattice and our tank).
+SPlisHSPlasH's lattice start splashes (the column leaps by 3 cm in the first 0.1 s), so its tank is
+held still for 1 s first; its time, steps and wall time start with the motion (the settling's
+beside them). Every 20 ms, in the tank frame (the box's position read back from SPlisHSPlasH): the
+elevation at each wall, the highest fluid particle within one spacing of it plus dx/2, less the
+depth; and (DFSPH) the pressure two spacings in from the right wall at the probe's height (0.30 m), a
+Shepard average of rho0 (p/rho^2 of the density solve / h^2 + that of the divergence solve / h), its
+warm-start fields (on the wall itself DFSPH's particles read +52 % of hydrostatics, two spacings in
++2 %). Ours (``--ours``: cases/sloshing.toml with motion.period, motion.ramp, particles.spacing,
+time.end set, through the Python API) is sampled with the same estimators, and with its own wave
+gauges (eta_right, eta_left) and p_wall probe beside them. Each series is fitted over the last two
+periods with c + d t + a sin(s t) + b cos(s t) + the free mode 1 that the start leaves (as our sway
+check, benchmarks/linear_sloshing.py), against linear potential flow (warpsph_studies.linear_sloshing:
+17.23 mm at the walls, 153.8 Pa at the read point, 160.2 Pa on the wall); linear theory's own record
+from rest, fitted alike, gives the free mode an undamped start leaves (23.0 mm).
+
+Measured on this 2-core CPU (``--problem sway --method dfsph dfsph dfsph --ours``, record
+benchmarks/results/peers_sway_cpu.json; DFSPH with 2 threads, Warp's CPU backend):
+SWAY_FIGURES
 
 Install: ``pip install -e ".[peers]"``. Where the system's libGLX (Chromium's, say) meets the wheel's
 own GL dispatch library, importing pysplishsplash segfaults; the driver then runs each peer in a
@@ -297,8 +329,10 @@ def linear_wall_elevation(t, period: float, tank: dict, terms: int = 200):
 
 def sway_fit(t, y, period: float, window: tuple[float, float], tank: dict) -> dict:
     """The steady response over ``window`` [s]: as our sway check (warpsph_studies.linear_sloshing.sway),
-    the least-squares fit c + d t + a sin(s t) + b cos(s t) + the free mode 1 (its frequency fitted
-    near w_1: the start leaves it), and the plain c + a sin + b cos beside it."""
+    the least-squares fit c + d t + a sin(s t) + b cos(s t) + the free mode 1 (the start leaves it),
+    and the plain c + a sin + b cos beside it. The free mode's frequency is fitted within 10 % of w_1
+    (the sway check: 20 %, at s = 0.45 w_1; here s = 0.72 w_1, and at 0.8 w_1 over two periods the
+    free mode takes the forced part's place: measured, a DFSPH left wall fitted at 6 mm, 17 mm plain)."""
     import numpy as np
 
     from warpsph_studies.linear_sloshing import fit_frequency, fit_sinusoids, natural_frequency
@@ -309,7 +343,7 @@ def sway_fit(t, y, period: float, window: tuple[float, float], tank: dict) -> di
         return {"amplitude": float("nan")}
     tw, yw = t[sel], y[sel]
     s, w1 = 2 * math.pi / period, natural_frequency(1, tank["length"], tank["depth"])
-    w_free = fit_frequency(tw, yw, w1, fixed=[s], trend=True)
+    w_free = fit_frequency(tw, yw, w1, fixed=[s], trend=True, span=0.1)
     c, res = fit_sinusoids(tw, yw, [s, w_free], trend=True)
     c0, _ = fit_sinusoids(tw, yw, [s])
     return {"window_s": [float(tw[0]), float(tw[-1])], "amplitude": float(math.hypot(c[2], c[3])),
@@ -568,7 +602,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ratio", type=int, nargs="+", default=[40], help="a / dx, one or more (cases/dam_break.toml: 40)")
     ap.add_argument("--end", type=float, default=0.25, help="simulated time [s] (the accuracy chart's 0.25: T = 2.9)")
     ap.add_argument("--max-error", type=float, default=0.1, help="density error of the pressure solve [%%]")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, nargs="+", default=[2],
+                    help="OpenMP threads of the peer, one or more (each method runs at each)")
     ap.add_argument("--boundary", default="particles", choices=sorted(BOUNDARIES),
                     help="walls: boundary particles (Akinci et al. 2012) or volume maps (Bender et al. 2019)")
     ap.add_argument("--problem", default="dam_break", choices=["dam_break", "still_tank", "sway"],
@@ -580,27 +615,28 @@ def main(argv=None) -> int:
     ap.add_argument("--ours", action="store_true", help="run our case beside them (same spacing, end)")
     ap.add_argument("--out", default=None, help="JSON record (default: print only)")
     a = ap.parse_args(argv)
+    load = list(os.getloadavg())  # [1, 5, 15 min]: other work on the machine slows every run (OpenMP's most)
     runs = []
     if a.problem == "still_tank":
         end = a.end if a.end != 0.25 else 2.0
-        runs += [run(m, 0, end, a.max_error, a.threads, a.boundary, problem="still_tank") for m in a.method]
+        runs += [run(m, 0, end, a.max_error, n, a.boundary, problem="still_tank") for m in a.method for n in a.threads]
         if a.ours:
             runs.append(run_ours_still(end))
         a.ratio = []
     if a.problem == "sway":
         end = a.end if a.end != 0.25 else 3 * a.period
-        runs += [run(m, 0, end, a.max_error, a.threads, a.boundary, problem="sway", spacing=a.spacing, period=a.period)
-                 for m in a.method]
+        runs += [run(m, 0, end, a.max_error, n, a.boundary, problem="sway", spacing=a.spacing, period=a.period)
+                 for m in a.method for n in a.threads]
         if a.ours:
             runs.append(run_ours_sway(end, a.spacing, a.period))
         a.ratio = []
     for ratio in a.ratio:
-        runs += [run(m, ratio, a.end, a.max_error, a.threads, a.boundary) for m in a.method]
+        runs += [run(m, ratio, a.end, a.max_error, n, a.boundary) for m in a.method for n in a.threads]
         if a.ours:
             runs.append(run_ours(ratio, a.end))
     record = {"benchmark": "benchmarks.peers.splishsplash", "date": time.strftime("%Y-%m-%d %H:%M:%S"),
               "host": platform.node(), "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-              "runs": runs}
+              "load_average_before": load, "load_average_after": list(os.getloadavg()), "runs": runs}
     for r in runs:
         if r.get("status") != "completed":
             print(f"{r['method']}: {r['status']}\n{r.get('stderr_tail', '')}", file=sys.stderr)
@@ -609,7 +645,8 @@ def main(argv=None) -> int:
             th = r["theory"]
             line = (f"{r['peer']} {r['version']} {r['method']} sway T = {r['period_s']:g} s: "
                     f"{r['particles']['fluid']} fluid, {r['steps']} steps, {r['wall_s']:.2f} s wall for "
-                    f"{r['end_s']:g} s; wall elevation (theory {1000 * th['wall_elevation_m']:.2f} mm)")
+                    f"{r['end_s']:g} s" + (f" ({r['threads']} threads)" if "threads" in r else " (Warp, CPU)")
+                    + f"; wall elevation (theory {1000 * th['wall_elevation_m']:.2f} mm)")
             for k, v in r["amplitude_vs_theory"].items():
                 amp = r["fit"][k]["amplitude"]
                 line += f"; {k} " + (f"{amp:.1f} Pa" if k.startswith("p_") else f"{1000 * amp:.2f} mm")
