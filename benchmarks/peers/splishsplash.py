@@ -47,9 +47,19 @@ check, benchmarks/linear_sloshing.py), against linear potential flow (warpsph_st
 17.23 mm at the walls, 153.8 Pa at the read point, 160.2 Pa on the wall); linear theory's own record
 from rest, fitted alike, gives the free mode an undamped start leaves (23.0 mm).
 
-Measured on this 2-core CPU (``--problem sway --method dfsph dfsph dfsph --ours``, record
-benchmarks/results/peers_sway_cpu.json; DFSPH with 2 threads, Warp's CPU backend):
-SWAY_FIGURES
+Measured on this 2-core CPU (``--problem sway --method dfsph --threads 1 2 2 --ours``, record
+benchmarks/results/peers_sway_cpu.json; ours on Warp's CPU backend, a kernel on one core):
+DFSPH 6.7 s of loop for the 6 s (1,201 steps of 5 ms, 1 thread; 3.8 s on 2), ours 59.6 s (6,000
+steps of 1 ms): 9 times DFSPH on one core, 16 times on two. Wall elevation's forced part against
+17.23 mm: DFSPH (1 thread, reproducible) 15.0 mm right (-13 %), 17.2 mm left (-0.1 %), lagging the
+forcing by 27-30 degrees; on 2 threads the runs differ (OpenMP's order of sums) and 16 of them
+spread over 14-20 mm right, 13-19 mm left. Ours 18.0 mm right (+4 %; its gauge 17.3 mm, +0.5 %),
+23.8 mm left (+38 %). Pressure's: DFSPH 151 Pa (-2 %; 131-175 Pa on 2 threads), ours 181 Pa
+(+18 %; its p_wall probe 180 Pa against 160.2, +12 %). The start's free mode 1: linear theory
+23.0 mm, undamped; ours 23-25 mm, and over the first 1.5 periods ours follows linear theory's record
+within 7 mm (at t = 2.75 s: 34.4 mm theory, 41 mm ours, 12-35 mm DFSPH); DFSPH damps it to 5-8 mm.
+From t = 3.3 s on our surface by the walls breaks up (spikes of 6-7 cm: the fit's residual is 17 mm,
+DFSPH's 3-6 mm), and that, not the forced part, is what our last two periods carry.
 
 Install: ``pip install -e ".[peers]"``. Where the system's libGLX (Chromium's, say) meets the wheel's
 own GL dispatch library, importing pysplishsplash segfaults; the driver then runs each peer in a
