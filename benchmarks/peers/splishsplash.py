@@ -31,7 +31,8 @@ the neighbour search treats them as moving), and the driver's time-step callback
 its boundary particles at once (``SimulatorBase.updateBoundaryParticles(False)``; the simulator
 itself would do it only after the next step's fluid update). The box and the fluid block are half a
 spacing larger on each side than the tank (SPlisHSPlasH seeds a block a full spacing in from its
-corner and its fluid keeps a spacing off the wall's particles: with it, our lattice and our tank).
+corner and its fluid keeps a spacing off the wall's particles: with it, our lattice and our tank;
+measured with the wall's particles only: ``--boundary volume-maps`` runs, its gap unchecked).
 SPlisHSPlasH's lattice start splashes (the column leaps by 3 cm in the first 0.1 s), so its tank is
 held still for 1 s first; its time, steps and wall time start with the motion (the settling's
 beside them). Every 20 ms, in the tank frame (the box's position read back from SPlisHSPlasH): the
