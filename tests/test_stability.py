@@ -77,9 +77,17 @@ def test_collisions_keep_momentum_and_stop_closing(wp):
     step = StepInputs()
     step.dt = dt
     pa = particles_struct(xs, vs, None, kind, None)
-    wp_.launch(collide_and_drift, 2, inputs=[pa, m.neighbor_list(nbr, count), step, m.params], outputs=[v_out, x_new],
-               device="cpu")
+    from warpsph.kernels import correction
+
+    fix = correction.Backstop()  # the collisions' counts and the energy they take out
+    fix.contacts = wp_.zeros(correction.N_CONTACTS, dtype=wp_.int32, device="cpu")
+    fix.removed, fix.mass = wp_.zeros(correction.N_REMOVED, dtype=wp_.float64, device="cpu"), 0.1
+    wp_.launch(collide_and_drift, 2, inputs=[pa, m.neighbor_list(nbr, count), step, m.params],
+               outputs=[v_out, x_new, fix], device="cpu")
     vo = v_out.numpy()
+    assert fix.contacts.numpy()[correction.CONTACTS_COLLIDED] == 2
+    lost = 0.5 * 0.1 * (np.sum(v.astype(np.float64) ** 2) - np.sum(vo.astype(np.float64) ** 2))
+    assert fix.removed.numpy()[correction.REMOVED_COLLISIONS] == pytest.approx(lost, rel=1e-5) and lost > 0
     assert vo.sum(0) == pytest.approx(v.sum(0), abs=1e-6)  # momentum
     closing_before, closing_after = v[0, 0] - v[1, 0], vo[0, 0] - vo[1, 0]
     assert closing_after == pytest.approx(-0.2 * closing_before, rel=1e-5)  # restitution 0.2, reversed
