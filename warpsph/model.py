@@ -130,6 +130,7 @@ class Model:
         prm.kernel_sum_rest = lattice_kernel_sum(case.particles.support_ratio)
         prm.collision_distance = s.collision_distance * self.dx
         prm.collision_restitution = s.collision_restitution
+        prm.wall_clip = s.wall_clip_distance * self.dx
         prm.n_fluid = self.n_fluid
         prm.n_rows = self.n_rows
         prm.max_neighbors = cap = case.particles.max_neighbors

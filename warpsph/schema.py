@@ -124,6 +124,7 @@ class Solver(_Table):
     density_relaxation_time: Annotated[float, Meta(ge=0, description="[s] the density-invariant term of the pressure equation's source (Asai et al. 2012's mixed form): where particles have spread or crowded, the source restores each particle's kernel sum in the layout the run starts from (a full lattice's, or a stretched wave's) over this time; 0 = off. 0.05 s holds the fluid's area to 0.1-0.2 % and all but removes the wall backstop's contacts in the dam break (`docs/time_step.md`)")] = 0.0
     collision_distance: Annotated[float, Meta(ge=0, lt=1, description="fluid pairs that would end a step nearer than this (in spacings) while closing lose their closing speed (0 = off)")] = 0.5
     collision_restitution: Annotated[float, Meta(ge=0, le=1, description="share of the closing speed such a pair keeps, reversed")] = 0.2
+    wall_clip_distance: Annotated[float, Meta(ge=0.25, le=1, description="the wall backstop's clip (in spacings): a fluid particle nearer a solid than this loses its wall-ward velocity (counted: `wall_clips`); 0.25 leaves only the put-back at a quarter spacing. 0.5 holds violent flows off the walls, but pumps the fluid off them in gentle ones (a free wave gains energy, `docs/walls.md`)")] = 0.5
 
 
 class _Probe(_Table, tag_field="kind"):

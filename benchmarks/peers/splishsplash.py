@@ -455,7 +455,8 @@ def _child_sway(method: str, end: float, max_error: float, boundary: str, spacin
     return out
 
 
-def run_ours_sway(end: float, spacing: float = SWAY_SPACING, period: float = SWAY_PERIOD, device: str = "cpu") -> dict:
+def run_ours_sway(end: float, spacing: float = SWAY_SPACING, period: float = SWAY_PERIOD, device: str = "cpu",
+                  sets: tuple = ()) -> dict:
     """cases/sloshing.toml swayed at ``period`` (one period of ramp), to ``end``, through the Python API,
     sampled as the peer is (every 20 ms: the same wall elevation and pressure estimators from the
     particles, and our own eta_right / eta_left wave gauges and p_wall probe beside them)."""
@@ -469,7 +470,7 @@ def run_ours_sway(end: float, spacing: float = SWAY_SPACING, period: float = SWA
     L, D = tank["length"], tank["depth"]
     case = load_case(os.path.join(ROOT, "cases", "sloshing.toml"),
                      ["output.snapshots=false", f"time.end={end!r}", f"particles.spacing={spacing!r}",
-                      f"motion.period={period!r}", f"motion.ramp={period!r}"])
+                      f"motion.period={period!r}", f"motion.ramp={period!r}", *sets])
     sim = Simulation(case, device)
     nf, dx = sim.model.n_fluid, case.particles.spacing
     rec = {k: [] for k in ("t", *SWAY_SERIES)}

@@ -45,6 +45,7 @@ class SPHParams:
     kernel_sum_rest: float  # sum_j V_j W_ij of a full lattice support [-] (the density term's reference)
     collision_distance: float  # fluid pairs nearer than this and closing collide [m] (0: off)
     collision_restitution: float  # coefficient of restitution of such a collision [-]
+    wall_clip: float  # a fluid particle nearer a solid than this loses its wall-ward velocity [m]
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle

@@ -13,7 +13,7 @@ wp.set_module_options({"enable_backward": False})
 CONTACTS_PUT_BACK = wp.constant(0)  # particles put back off a wall
 CONTACTS_INNER = wp.constant(1)  # ... of them inner fluid (row_type ROW_UNKNOWN)
 CONTACTS_THROUGH = wp.constant(2)  # particles whose step ended in a solid (through a wall)
-CONTACTS_CLIPPED = wp.constant(3)  # particles whose wall-ward velocity the backstop took (within dx/2)
+CONTACTS_CLIPPED = wp.constant(3)  # particles whose wall-ward velocity the backstop took (within wall_clip)
 CONTACTS_COLLIDED = wp.constant(4)  # particles whose velocity a pair collision changed
 N_CONTACTS = 5
 # the kinetic energy the two crutches took out [J/m, per unit depth], removed (2,) float64
@@ -157,8 +157,8 @@ def keep_inside_tank(
     # outputs
     fix: Backstop,
 ):
-    """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than the lattice puts it
-    (dx/2) loses its velocity into the wall (relative to the wall, step.wall_velocity[0]); one nearer
+    """Impermeability backstop [m, m/s]. A fluid particle nearer a tank wall than params.wall_clip (by
+    default the lattice's dx/2) loses its velocity into the wall (relative to the wall, step.wall_velocity[0]); one nearer
     than dx/4 is put back at dx/4 (fix.x_new, fix.v). fix.contacts[CONTACTS_PUT_BACK] counts the
     particles put back, [CONTACTS_INNER] those of them that are inner fluid (row_type ROW_UNKNOWN): a
     free-surface particle carries no divergence constraint and lands on a wall in a splash, an inner
@@ -176,7 +176,7 @@ def keep_inside_tank(
     tank_lid = tank.lid
     baffles = tank.baffles
     q, u = tank_frame(fix, i, step)
-    near = 0.5 * params.dx
+    near = params.wall_clip
     gap = 0.25 * params.dx
     hit = int(0)
     escaped = int(0)
@@ -246,7 +246,7 @@ def keep_off_thin_plates(
 ):
     """keep_inside_tank for thin plates, whose two faces may be one line: the face a particle must
     stay off is the one on the side it was on at the start of the step (x_old [m]), not the nearest.
-    Beside the plate (within its length), a particle nearer that face than dx/2 loses its
+    Beside the plate (within its length), a particle nearer that face than params.wall_clip loses its
     velocity into it, one nearer than dx/4 (or past it) is put back at dx/4 and counted; one whose
     step took it past the mid-line counts as through a wall (fix.contacts[CONTACTS_THROUGH]). Over a plate
     of some thickness, a particle that was past its end stays off the end face the same way (the
@@ -255,7 +255,7 @@ def keep_off_thin_plates(
     plates = tank.plates
     q, u = tank_frame(fix, i, step)
     q0 = x_old[i] - step.tank_offset[0]
-    near = 0.5 * params.dx
+    near = params.wall_clip
     gap = 0.25 * params.dx
     hit = int(0)
     escaped = int(0)
