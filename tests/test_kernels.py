@@ -137,6 +137,33 @@ def test_wall_backstop_counts_steps_into_a_solid(wp):
     assert x[5, 0] == pytest.approx(dx / 3) and v.numpy()[5, 0] == 0.0  # stays, stops going into the wall
 
 
+@pytest.mark.parametrize("clip,keeps", [(0.5, False), (0.25, True)])
+def test_wall_clip_distance_sets_where_the_backstop_takes_velocity(wp, clip, keeps):
+    """[solver] wall_clip_distance: a particle 0.4 dx from the left face moving into it loses that
+    velocity under the default clip (0.5 dx) and keeps it under 0.25 dx (only the put-back left)."""
+    from warpsph.kernels import correction
+    from warpsph.kernels.common import StepInputs
+    from warpsph.model import Model
+    from warpsph.builder import build_particles
+
+    case = make_case(solver={"wall_clip_distance": clip})
+    model = Model(case, build_particles(case), "cpu")
+    dx = model.dx
+    x_new = wp.array(np.array([[0.4 * dx, 0.1]], dtype=np.float32), dtype=wp.vec2, device="cpu")
+    v = wp.array(np.array([[-1.0, 0.0]], dtype=np.float32), dtype=wp.vec2, device="cpu")
+    step = StepInputs()
+    step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
+    tank = correction.Tank()
+    tank.length, tank.lid = model.tank_length, model.tank_lid
+    tank.baffles = wp.zeros(0, dtype=wp.vec4, device="cpu")
+    fix = correction.Backstop()
+    fix.x_new, fix.v, fix.row_type = x_new, v, wp.zeros(1, dtype=wp.int32, device="cpu")
+    fix.contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device="cpu")
+    fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device="cpu"), 0.1
+    wp.launch(correction.keep_inside_tank, dim=1, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
+    assert (v.numpy()[0, 0] == -1.0) == keeps
+    assert fix.contacts.numpy()[correction.CONTACTS_CLIPPED] == (0 if keeps else 1)
+
 def test_density_term_targets_each_particles_own_start(wp):
     """With the density term on, its target is each inner particle's kernel sum in the layout it
     starts from: a lattice's value on a lattice start; on a stretched start (a wave's crest), the
