@@ -496,7 +496,7 @@ def run_ours_sway(end: float, spacing: float = SWAY_SPACING, period: float = SWA
             rec[k].append(float(v))
     rec["steps"] = sim.state.step
     out = _sway_record("warpsph", __version__, "ISPH (cases/sloshing.toml)", rec, wall, end, dx, period, tank)
-    out.update({"status": status, "device": device})
+    out.update({"status": status, "device": device, "sets": list(sets)})
     return out
 
 
@@ -625,8 +625,13 @@ def main(argv=None) -> int:
     ap.add_argument("--period", type=float, default=SWAY_PERIOD,
                     help="sway: forcing period T [s] (default 2.0; one period of smooth start)")
     ap.add_argument("--ours", action="store_true", help="run our case beside them (same spacing, end)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="sway: with --ours, run our case a second time with this override of the case file "
+                         "(repeatable; e.g. time.dt_max=0.005), beside the case as it is")
     ap.add_argument("--out", default=None, help="JSON record (default: print only)")
     a = ap.parse_args(argv)
+    if a.set and not (a.ours and a.problem == "sway"):
+        ap.error("--set: only with --ours --problem sway")
     load = list(os.getloadavg())  # [1, 5, 15 min]: other work on the machine slows every run (OpenMP's most)
     runs = []
     if a.problem == "still_tank":
@@ -641,6 +646,8 @@ def main(argv=None) -> int:
                  for m in a.method for n in a.threads]
         if a.ours:
             runs.append(run_ours_sway(end, a.spacing, a.period))
+            if a.set:
+                runs.append(run_ours_sway(end, a.spacing, a.period, sets=tuple(a.set)))
         a.ratio = []
     for ratio in a.ratio:
         runs += [run(m, ratio, a.end, a.max_error, n, a.boundary) for m in a.method for n in a.threads]
@@ -658,6 +665,7 @@ def main(argv=None) -> int:
             line = (f"{r['peer']} {r['version']} {r['method']} sway T = {r['period_s']:g} s: "
                     f"{r['particles']['fluid']} fluid, {r['steps']} steps, {r['wall_s']:.2f} s wall for "
                     f"{r['end_s']:g} s" + (f" ({r['threads']} threads)" if "threads" in r else " (Warp, CPU)")
+                    + (f" with {', '.join(r['sets'])}" if r.get("sets") else "")
                     + f"; wall elevation (theory {1000 * th['wall_elevation_m']:.2f} mm)")
             for k, v in r["amplitude_vs_theory"].items():
                 amp = r["fit"][k]["amplitude"]
