@@ -93,6 +93,7 @@ def assemble_ppe(
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
     s_i = params.vol * kernel_w(0.0, params.h, params.w0)  # kernel sum (the density term)
     full = int(1)  # no free-surface particle or air in the support
+    d_wall = params.wall_push_distance  # distance to the nearest solid particle, up to where the wall term starts
     for k in range(n):
         j = neighbor(nl, i, k)
         x_ij = x_i - x[j]
@@ -104,6 +105,8 @@ def assemble_ppe(
                 full = 0
             elif r_ij > 0.0:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
+        if params.wall_push_rate > 0.0 and kind[j] != FLUID and not air:  # (nothing when off)
+            d_wall = wp.min(d_wall, r_ij)
         if r_ij < params.h and r_ij > 0.0 and not air:
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
@@ -132,6 +135,12 @@ def assemble_ppe(
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
+    # wall term: a particle nearer a wall or dummy particle than wall_push_distance (a lattice's
+    # first row stands one spacing from its wall particle) gets the source of the expansion that
+    # restores that distance over 1 / wall_push_rate; its raised pressure pushes it back. One-way:
+    # nothing draws a particle towards a wall (docs/walls.md: what it holds and what it pumps)
+    if d_wall < params.wall_push_distance:
+        rhs += params.rho * params.wall_push_rate * (1.0 - d_wall / params.wall_push_distance) / dt[0]
     system.rhs_base[i] = rhs
 
 
