@@ -233,31 +233,34 @@ def test_thin_plate_backstop_keeps_each_side(wp):
     assert fix.removed.numpy()[correction.REMOVED_BACKSTOP] == pytest.approx(lost, rel=1e-6) and lost > 0
 
 
-def test_wall_push_term_acts_only_nearer_than_its_distance(wp):
-    """[solver] wall_push_time: a fluid particle nearer its nearest wall or dummy particle than
-    wall_push_distance gets rho (1 - d / D) / (tau dt) added to its pressure equation's source, and
-    no other row changes (the first row of a lattice stands exactly one spacing from its wall
-    particle, at the default D of one spacing). Shifting off, so that the particle stands where it
-    was put."""
+def test_wall_term_slows_only_an_approach_within_its_reach(wp):
+    """[solver] wall_damping kappa: a fluid particle within reach (one spacing) of its nearest wall or
+    dummy particle and closing on it at v_n gets rho kappa |v_n| / (y dt) added to its pressure
+    equation's source, y its gap to the wall's face; one moving away, and every other row, nothing.
+    Shifting off, so that the particles stand where they were put."""
     from warpsph.simulation import Simulation
 
-    def source(push_time):
+    def source(kappa):
         case = make_case(particles={"spacing": 0.02}, tank={"length": 0.4, "height": 0.3},
                          fluid=[{"min": [0.0, 0.0], "max": [0.4, 0.2]}],
-                         solver={"wall_push_time": push_time, "shifting": 0.0}, time={"end": 0.01, "output_interval": 0.01, "dt_max": 1e-3})
+                         solver={"wall_damping": kappa, "shifting": 0.0},
+                         time={"end": 0.01, "output_interval": 0.01, "dt_max": 1e-3})
         sim = Simulation(case, "cpu")
-        x = sim.state.x.numpy()
+        x, v = sim.state.x.numpy(), sim.state.v.numpy()
         nf, dx = sim.model.n_fluid, sim.model.dx
-        i = int(np.argmin(np.abs(x[:nf, 0] - 0.21) + np.abs(x[:nf, 1] - 0.5 * dx)))  # bottom row, mid-tank
-        x[i, 1] = 0.3 * dx  # 0.8 dx from its wall particle
+        pick = [int(np.argmin(np.abs(x[:nf, 0] - xc) + np.abs(x[:nf, 1] - 0.5 * dx))) for xc in (0.11, 0.29)]
+        x[pick, 1] = 0.3 * dx  # 0.8 dx from their wall particles, 0.3 dx off the bottom
+        v[pick[0]] = (0.0, -0.1)  # closing on the bottom
+        v[pick[1]] = (0.0, 0.1)  # moving away
         sim.state.x.assign(x)
+        sim.state.v.assign(v)
         sim.advance(0.001)
-        return i, dx, sim.solver.system.rhs_base.numpy().copy(), sim.state.step
+        return pick, dx, sim.solver.system.rhs_base.numpy().copy(), sim.state.step
 
-    i, dx, off, steps = source(0.0)
-    _, _, on, _ = source(0.01)
+    (i, k), dx, off, steps = source(0.0)
+    _, _, on, _ = source(2.0)
     assert steps == 1
-    expect = 1000.0 * (1.0 - 0.8) / (0.01 * 1e-3)  # rho (1 - d/D) / (tau dt), D = dx
-    assert on[i] - off[i] == pytest.approx(expect, rel=0.02)
-    others = np.delete(on - off, i)
-    assert np.abs(others).max() < 1e-3 * expect
+    expect = 1000.0 * 2.0 * 0.1 / (0.3 * dx * 1e-3)  # rho kappa |v_n| / (y dt)
+    assert on[i] - off[i] == pytest.approx(expect, rel=1e-3)
+    assert on[k] == off[k]
+    assert np.array_equal(np.delete(on, i), np.delete(off, i))

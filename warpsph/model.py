@@ -127,8 +127,8 @@ class Model:
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
         prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0
-        prm.wall_push_rate = 1.0 / s.wall_push_time if s.wall_push_time > 0 else 0.0
-        prm.wall_push_distance = s.wall_push_distance * self.dx
+        prm.wall_damping = s.wall_damping
+        prm.wall_damping_distance = s.wall_damping_distance * self.dx
         prm.kernel_sum_rest = lattice_kernel_sum(case.particles.support_ratio)
         prm.collision_distance = s.collision_distance * self.dx
         prm.collision_restitution = s.collision_restitution

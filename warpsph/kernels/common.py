@@ -42,8 +42,8 @@ class SPHParams:
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
     density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
-    wall_push_rate: float  # 1 / wall_push_time of the PPE's wall term [1/s] (0: off)
-    wall_push_distance: float  # the wall term acts on fluid nearer a solid particle than this [m]
+    wall_damping: float  # kappa of the PPE's wall term [-] (0: off)
+    wall_damping_distance: float  # the wall term's reach from the nearest solid particle [m]
     kernel_sum_rest: float  # sum_j V_j W_ij of a full lattice support [-] (the density term's reference)
     collision_distance: float  # fluid pairs nearer than this and closing collide [m] (0: off)
     collision_restitution: float  # coefficient of restitution of such a collision [-]

@@ -93,7 +93,8 @@ def assemble_ppe(
     c_i = wp.vec2(0.0, 0.0)  # sum_j a_ij x_ij: zero in a full support
     s_i = params.vol * kernel_w(0.0, params.h, params.w0)  # kernel sum (the density term)
     full = int(1)  # no free-surface particle or air in the support
-    d_wall = params.wall_push_distance  # distance to the nearest solid particle, up to where the wall term starts
+    d_wall = params.wall_damping_distance  # the nearest solid particle within the wall term's reach
+    j_wall = int(-1)
     for k in range(n):
         j = neighbor(nl, i, k)
         x_ij = x_i - x[j]
@@ -105,8 +106,9 @@ def assemble_ppe(
                 full = 0
             elif r_ij > 0.0:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
-        if params.wall_push_rate > 0.0 and kind[j] != FLUID and not air:  # (nothing when off)
-            d_wall = wp.min(d_wall, r_ij)
+        if params.wall_damping > 0.0 and kind[j] != FLUID and not air and r_ij < d_wall:  # (nothing when off)
+            d_wall = r_ij
+            j_wall = j
         if r_ij < params.h and r_ij > 0.0 and not air:
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
@@ -135,12 +137,15 @@ def assemble_ppe(
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
-    # wall term: a particle nearer a wall or dummy particle than wall_push_distance (a lattice's
-    # first row stands one spacing from its wall particle) gets the source of the expansion that
-    # restores that distance over 1 / wall_push_rate; its raised pressure pushes it back. One-way:
-    # nothing draws a particle towards a wall (docs/walls.md: what it holds and what it pumps)
-    if d_wall < params.wall_push_distance:
-        rhs += params.rho * params.wall_push_rate * (1.0 - d_wall / params.wall_push_distance) / dt[0]
+    # wall term: a particle within reach of its nearest wall or dummy particle and closing on it at
+    # v_n (its velocity V^n relative to the wall's) gets the source of the expansion rate kappa v_n / y, y its gap to the wall's face (the wall
+    # particles stand half a spacing behind it): its pressure slows the approach, in the same
+    # projection. One-way: a particle moving away gets nothing (docs/walls.md)
+    if j_wall >= 0:
+        v_n = wp.dot(vo_i - v_old[j_wall], (x_i - x[j_wall]) / d_wall)  # V^n: gravity's V* is no approach
+        if v_n < 0.0:
+            gap = wp.max(d_wall - 0.5 * params.dx, 0.05 * params.dx)
+            rhs -= params.rho * params.wall_damping * v_n / gap / dt[0]
     system.rhs_base[i] = rhs
 
 
