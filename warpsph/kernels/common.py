@@ -105,21 +105,17 @@ def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None) -> Par
 
 @wp.func
 def kernel_w(r: float, h: float, w0: float):
-    """Wendland C2 kernel W(r) [1/m^2] in 2D, support radius h."""
+    """Wendland C2 kernel W(r) [1/m^2] in 2D, support radius h (zero from r = h on: a = 0)."""
     q = r / h
-    if q >= 1.0:
-        return 0.0
-    a = 1.0 - q
+    a = wp.max(1.0 - q, 0.0)
     return w0 * a * a * a * a * (4.0 * q + 1.0)
 
 
 @wp.func
 def kernel_dw(r: float, h: float, w0: float):
-    """Radial derivative dW/dr [1/m^3] of the Wendland C2 kernel (<= 0)."""
+    """Radial derivative dW/dr [1/m^3] of the Wendland C2 kernel (<= 0; zero from r = h on)."""
     q = r / h
-    if q >= 1.0:
-        return 0.0
-    a = 1.0 - q
+    a = wp.max(1.0 - q, 0.0)
     return -20.0 * w0 * q * a * a * a / h
 
 
