@@ -92,3 +92,16 @@ def test_linear_transient_meets_the_steady_elevation():
     assert abs(f["cos_coefficient"]) < 0.01 * th["wall_elevation_m"]
     assert f["free_mode_period_s"] == pytest.approx(th["mode1_period_s"], rel=0.01)
     assert f["fit_rms"] < 1e-4 and eta[0] == 0.0
+
+
+def test_set_only_with_our_swayed_tank(capsys):
+    """--set overrides our swayed tank's case for a second run; anywhere else it is a usage error
+    (exit 2 with one line), not silently ignored."""
+    from benchmarks.peers import splishsplash
+
+    for argv in (["--set", "time.dt_max=0.005"], ["--problem", "sway", "--set", "time.dt_max=0.005"],
+                 ["--problem", "dam_break", "--ours", "--set", "time.dt_max=0.005"]):
+        with pytest.raises(SystemExit) as e:
+            splishsplash.main(argv)
+        assert e.value.code == 2
+        assert "--set: only with --ours --problem sway" in capsys.readouterr().err
