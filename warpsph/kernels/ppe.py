@@ -22,6 +22,10 @@ An earlier form used the current pressure's own gradient ``<grad p>_i``: a feedb
 iteration to the next that ran away at rows under a disordered surface (measured: a still tank with
 its particles jittered by +-dx/4 blew up at 0.2 s with it, and stays below 1.5 m/s without it).
 
+Optional source terms beside the divergence (each off by default and then absent from the sums):
+the density-invariant term (``density_relaxation_time``) and the wall term (``wall_damping``), both
+in ``assemble_ppe``.
+
 Storage (``PPEArrays``): ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slot of
 the fluid (n_fluid * max_neighbors,); ``diag`` and ``rhs`` [Pa/m^2] per fluid row. The solvers'
 kernels (Jacobi, CG and their device scalars) are in ``krylov.py``.
@@ -137,10 +141,11 @@ def assemble_ppe(
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
-    # wall term: a particle within reach of its nearest wall or dummy particle and closing on it at
-    # v_n (its velocity V^n relative to the wall's) gets the source of the expansion rate kappa v_n / y, y its gap to the wall's face (the wall
-    # particles stand half a spacing behind it): its pressure slows the approach, in the same
-    # projection. One-way: a particle moving away gets nothing (docs/walls.md)
+    # wall term (wall_damping kappa): a particle within reach of its nearest wall or dummy particle
+    # and closing on it at v_n (its V^n relative to the wall's) gets the source of the expansion rate
+    # kappa v_n / y, y its gap to the wall's face (wall particles stand half a spacing behind it): its
+    # pressure slows the approach within the projection. One-way: a particle moving away gets nothing
+    # (docs/walls.md)
     if j_wall >= 0:
         v_n = wp.dot(vo_i - v_old[j_wall], (x_i - x[j_wall]) / d_wall)  # V^n: gravity's V* is no approach
         if v_n < 0.0:
