@@ -129,12 +129,11 @@ def test_free_standing_wave_period(wp):
     assert r["decay_per_period"] < r["decay_per_period_viscous"] + 0.02, r["decay_per_period"]
 
 
-@pytest.mark.xfail(strict=True, reason="solver: the free wave gains energy (the fluid's centre of mass rises "
-                   "0.25 mm/s, the whole column stretching by 0.3 %/s) and blows up near a wall after "
-                   "3.4 periods; measured 2026-12-15: decay -5.0 % a period over 2.2 periods, -1.6 % over 3. "
-                   "The cause: the backstop's clip of the wall-ward velocity within dx/2 of a wall, where the "
-                   "first row sits (without it the wave keeps its energy and volume at 1 and 0.3 ms; it stays "
-                   "because violent flows crowd onto the walls without it: docs/time_step.md, docs/walls.md)")
+@pytest.mark.xfail(strict=True, reason="solver: the free wave gains energy and breaks up in its fifth period "
+                   "(measured 2026-12-20 with benchmarks/free_wave_energy.py: the energy jumps ten- to fifty-fold "
+                   "in period 5 with the clip at 0.5 or 0.25 spacings, at 1 and 0.5 ms; a 2 mm wave does not). "
+                   "The backstop's clip within dx/2 of a wall, where the first row sits, adds a pump of its "
+                   "own (+2.5 % of energy a period at 2 mm, +0.4 % with it narrowed): docs/walls.md")
 def test_free_standing_wave_six_periods(wp):
     """The same wave for 6 periods: it runs, and loses what viscosity takes, within 1.5 % a period."""
     r = free_wave(0.01, 0.005, periods=6.0)
