@@ -52,7 +52,8 @@ def run(spacing: float, amplitude: float, periods: float, dt_max: float, sets: l
             if t > 0:
                 sim.advance(float(t))
             p = sim.particles()
-            t_out.append(sim.state.t), ek.append(kinetic_energy(p["v"][:nf], spacing))
+            t_out.append(sim.state.t)
+            ek.append(kinetic_energy(p["v"][:nf], spacing))
             level.append(float(np.mean(p["x"][:nf, 1])))
     except Unstable as err:
         stop = str(err)
