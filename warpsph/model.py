@@ -133,6 +133,7 @@ class Model:
         prm.collision_distance = s.collision_distance * self.dx
         prm.collision_restitution = s.collision_restitution
         prm.wall_clip = s.wall_clip_distance * self.dx
+        prm.wet_band = s.wall_wet_band
         prm.n_fluid = self.n_fluid
         prm.n_rows = self.n_rows
         prm.max_neighbors = cap = case.particles.max_neighbors

@@ -126,6 +126,7 @@ class Solver(_Table):
     wall_damping_distance: Annotated[float, Meta(gt=0.5, le=2, description="in spacings: the reach of the wall term, as the distance to the nearest wall or dummy particle (a lattice's first row stands at 1, half a spacing off the face)")] = 1.0
     collision_distance: Annotated[float, Meta(ge=0, lt=1, description="fluid pairs that would end a step nearer than this (in spacings) while closing lose their closing speed (0 = off)")] = 0.5
     collision_restitution: Annotated[float, Meta(ge=0, le=1, description="share of the closing speed such a pair keeps, reversed")] = 0.2
+    wall_wet_band: Annotated[float, Meta(ge=0, le=2, description="in spacings: the band over which a wall particle goes from dry (left out, as air) to wet (its pressure extrapolated from the fluid, Eq. 18), by the height of its highest fluid neighbour against it (wet from level, dry from one spacing below). In the band the fluid sees that share of its volume, so a contact line moving up or down a wall meets no switch (`docs/walls.md`); 0: the hard switch at half a spacing below")] = 1.0
     wall_clip_distance: Annotated[float, Meta(ge=0.25, le=1, description="the wall backstop's clip (in spacings): a fluid particle nearer a solid than this loses its wall-ward velocity (counted: `wall_clips`); 0.25 leaves only the put-back at a quarter spacing. 0.5 holds violent flows off the walls, but pumps the fluid off them in gentle ones (a free wave gains energy, `docs/walls.md`)")] = 0.5
 
 

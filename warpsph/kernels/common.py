@@ -48,6 +48,7 @@ class SPHParams:
     collision_distance: float  # fluid pairs nearer than this and closing collide [m] (0: off)
     collision_restitution: float  # coefficient of restitution of such a collision [-]
     wall_clip: float  # a fluid particle nearer a solid than this loses its wall-ward velocity [m]
+    wet_band: float  # width of a wall's wet/dry band, in spacings [-] (0: a hard switch)
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)
     max_neighbors: int  # neighbour-list slots per particle
@@ -79,6 +80,7 @@ class Particles:
     row_type: wp.array(dtype=wp.int32)  # ROW_UNKNOWN, ROW_ZERO or ROW_KNOWN, shape (n_rows,)
     dummy_wall: wp.array(dtype=wp.int32)  # wall particle of each dummy, shape (n_dummy,)
     corr: wp.array(dtype=wp.mat22)  # B_i, the kernel-gradient correction [-], shape (n,)
+    wet: wp.array(dtype=float)  # share of a wall particle's volume the fluid sees [-], shape (n_rows,)
 
 
 @wp.struct
@@ -93,11 +95,11 @@ class StepInputs:
     wall_velocity: wp.array(dtype=wp.vec2)  # the walls' velocity in the solve frame [m/s], (1,)
 
 
-def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None) -> Particles:
+def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None, wet=None) -> Particles:
     """A Particles around these arrays (tools and tests; the solver's come from ``ISPHSolver.particles``)."""
     pa = Particles()
-    given = (x, v, p, kind, row_type, dummy_wall, corr)
-    for name, a in zip(("x", "v", "p", "kind", "row_type", "dummy_wall", "corr"), given):
+    given = (x, v, p, kind, row_type, dummy_wall, corr, wet)
+    for name, a in zip(("x", "v", "p", "kind", "row_type", "dummy_wall", "corr", "wet"), given):
         if a is not None:  # left out: a null array (the kernel must not read it)
             setattr(pa, name, a)
     return pa
@@ -166,3 +168,12 @@ def is_air(j: int, pa: Particles, params: SPHParams):
     if pa.kind[j] == FLUID:
         return False
     return pa.row_type[row_of(j, pa.dummy_wall, params)] == ROW_KNOWN
+
+
+@wp.func
+def share(j: int, pa: Particles, params: SPHParams):
+    """The share of particle j's volume the fluid sees [-]: 1 for fluid, the wetness of a wall particle
+    (or of a dummy's wall particle) otherwise: 0 above the surface, 1 below it, smooth between."""
+    if pa.kind[j] == FLUID:
+        return 1.0
+    return pa.wet[row_of(j, pa.dummy_wall, params)]

@@ -5,13 +5,15 @@ UNcorrected gradient (with B applied it would be identically 2 and detect nothin
 is on the free surface where it is below ``fs_threshold``. A wall particle is submerged (a pressure
 unknown) when a fluid particle lies within its support at its level or above it (against the
 effective gravity g - a_wall), or, for a wall facing down (a lid, a baffle's underside), anywhere in it; else it is above the surface and counts as air (``is_air``).
+Between the two, over ``[solver] wall_wet_band`` spacings, the fluid sees a share of its volume
+(``wet``, ``common.share``): a contact line moving along a wall meets no switch.
 ``B_i = -M_i^-1`` (Bonet & Lok 1999; B = I in a full support), over the neighbours that are not air.
 """
 
 import warp as wp
 
 from .common import FLUID, ROW_KNOWN, ROW_UNKNOWN, ROW_ZERO, NeighborList, Particles, SPHParams, StepInputs
-from .common import is_air, kernel_grad_w, neighbor
+from .common import kernel_grad_w, neighbor, share
 
 wp.set_module_options({"enable_backward": False})
 
@@ -23,13 +25,15 @@ def moment_matrix(i: int, pa: Particles, nl: NeighborList, skip_air: int, params
     m = wp.mat22(0.0, 0.0, 0.0, 0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
+        s_j = float(1.0)
         if skip_air != 0:
-            if is_air(j, pa, params):
+            s_j = share(j, pa, params)
+            if s_j <= 0.0:
                 continue
         x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            m += params.vol * wp.outer(x_ij, kernel_grad_w(x_ij, r_ij, params.h, params.w0))
+            m += (s_j * params.vol) * wp.outer(x_ij, kernel_grad_w(x_ij, r_ij, params.h, params.w0))
     return m
 
 
@@ -81,12 +85,17 @@ def classify_walls(
     params: SPHParams,
     # outputs
     row_type: wp.array(dtype=wp.int32),
+    wet: wp.array(dtype=float),
 ):
-    """Wall particles (launch over n_wall): ROW_UNKNOWN when submerged, else ROW_KNOWN (air).
-    Submerged: a fluid neighbour not below it by more than dx/2; for a ceiling (normal downwards)
-    or a wall with wall_wet[k] != 0 (past a thin plate's free end, builder.ThinPlate: the plate's
-    shadow, where fluid stands whatever the height), any fluid neighbour. Up: against
-    step.wall_force[0] = g - a_wall; wall_normal, wall_wet: shape (n_wall,)."""
+    """Wall particles (launch over n_wall): their wetness wet [-] (the share of their volume the fluid
+    sees) and ROW_UNKNOWN when it is above 0 (submerged: its pressure extrapolated), else ROW_KNOWN
+    (air). With params.wet_band = b > 0 spacings: wet = clamp((t + 1/2) / b + 1/2, 0, 1), t the
+    height of its highest fluid neighbour above it in spacings (b = 1: wet from level, dry from one
+    spacing below, half-wet where the hard switch was); b = 0: wet = 1 from t = -1/2 on (the hard
+    switch). For a ceiling (normal downwards) or a wall with wall_wet[k] != 0 (past a thin plate's
+    free end, builder.ThinPlate: the plate's shadow, where fluid stands whatever the height), any
+    fluid neighbour wets it. Up: against step.wall_force[0] = g - a_wall; wall_normal, wall_wet:
+    shape (n_wall,); wet: shape (n_rows,), the wall entries written."""
     i = params.n_fluid + wp.tid()
     x_i = x[i]
     f = step.wall_force[0]
@@ -94,15 +103,22 @@ def classify_walls(
     up = wp.vec2(0.0, 0.0)
     if g > 0.0:
         up = -f / g
-    submerged = int(0)
     ceiling = wp.dot(wall_normal[wp.tid()], up) < -0.5 or wall_wet[wp.tid()] != 0  # a lid, a baffle's underside
+    s = float(0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
         if kind[j] == FLUID:
-            if ceiling or wp.dot(x[j] - x_i, up) >= -0.5 * params.dx:
-                if wp.length(x[j] - x_i) < params.h:
-                    submerged = 1
-    if submerged != 0:
+            if wp.length(x[j] - x_i) < params.h:
+                if ceiling:
+                    s = 1.0
+                else:
+                    top = wp.dot(x[j] - x_i, up) / params.dx  # the fluid neighbour's height above it [dx]
+                    if params.wet_band > 0.0:
+                        s = wp.max(s, wp.clamp((top + 0.5) / params.wet_band + 0.5, 0.0, 1.0))
+                    elif top >= -0.5:
+                        s = 1.0
+    wet[i] = s
+    if s > 0.0:
         row_type[i] = ROW_UNKNOWN
     else:
         row_type[i] = ROW_KNOWN

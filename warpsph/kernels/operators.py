@@ -7,7 +7,7 @@ gradient ``B_i grad_w_ij`` (``geometry.compute_correction``; B = I without kerne
 
 import warp as wp
 
-from .common import NeighborList, Particles, SPHParams, is_air, kernel_grad_w, neighbor
+from .common import NeighborList, Particles, SPHParams, kernel_grad_w, neighbor, share
 
 wp.set_module_options({"enable_backward": False})
 
@@ -20,19 +20,21 @@ def corrected_grad_w(b_i: wp.mat22, x_ij: wp.vec2, r_ij: float, params: SPHParam
 
 @wp.func
 def pressure_gradient(i: int, pa: Particles, nl: NeighborList, params: SPHParams):
-    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out)."""
+    """Corrected <grad p / rho>_i = sum_j V_j (p_j - p_i)/rho B_i grad_w_ij [m/s^2] (air left out;
+    a wall in the wet/dry band with its share of the volume, ``common.share``)."""
     x_i = pa.x[i]
     p_i = pa.p[i]
     b_i = pa.corr[i]
     g = wp.vec2(0.0, 0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
-        if is_air(j, pa, params):
+        s_j = share(j, pa, params)
+        if s_j <= 0.0:
             continue
         x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            g += (params.vol * (pa.p[j] - p_i)) * corrected_grad_w(b_i, x_ij, r_ij, params)
+            g += (s_j * params.vol * (pa.p[j] - p_i)) * corrected_grad_w(b_i, x_ij, r_ij, params)
     return g / params.rho
 
 

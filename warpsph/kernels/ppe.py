@@ -6,7 +6,8 @@ surface itself).
 Wall and dummy particles carry known pressures: the Neumann condition, set from the fluid by
 ``boundary.extrapolate_wall_pressure`` (walls) and Eq. 18 (dummies); the solver alternates a solve and
 that update a few times a step (``[solver] wall_iterations``), so the walls follow the fluid within
-the step. Walls above the free surface count as air and are left out (``common.is_air``).
+the step. Walls above the free surface count as air and are left out, those in the wet/dry band
+with the share of their volume the fluid sees (``common.share``).
 
 For each fluid row i the operator is ``(A p)_i = sum_j a_ij (p_i - p_j)`` with
 ``a_ij = -2 V_j e_ij.(B grad_w_ij) / r_ij >= 0`` and the equation is ``A p = -rho div V*_i / dt``.
@@ -34,7 +35,7 @@ kernels (Jacobi, CG and their device scalars) are in ``krylov.py``.
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
-from .common import is_air, kernel_grad_w, kernel_w, neighbor, weight_slot
+from .common import kernel_grad_w, kernel_w, neighbor, share, weight_slot
 
 wp.set_module_options({"enable_backward": False})
 
@@ -104,9 +105,10 @@ def assemble_ppe(
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
-        air = is_air(j, pa, params)
+        s_j = share(j, pa, params)
+        air = s_j <= 0.0
         if params.density_rate > 0.0 and r_ij < params.h:  # the density term's sum (nothing when off)
-            if air or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+            if s_j < 1.0 or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
                 full = 0
             elif r_ij > 0.0:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)
@@ -116,12 +118,12 @@ def assemble_ppe(
         if r_ij < params.h and r_ij > 0.0 and not air:
             grad_w = kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             grad_w_ij = b_i * grad_w
-            div += params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
-            div_old += params.vol * wp.dot(v_old[j] - vo_i, grad_w_ij)
+            div += s_j * params.vol * wp.dot(v_star[j] - v_i, grad_w_ij)
+            div_old += s_j * params.vol * wp.dot(v_old[j] - vo_i, grad_w_ij)
             if params.symmetric_laplacian != 0 and j < params.n_fluid:
                 grad_w_ij = 0.5 * (b_i + corr[j]) * grad_w
             e_ij = x_ij / r_ij
-            a_ij = wp.max(-2.0 * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
+            a_ij = wp.max(-2.0 * s_j * params.vol * wp.dot(e_ij, grad_w_ij) / r_ij, 0.0)
             c_i += a_ij * x_ij
             d += a_ij
             if kind[j] == FLUID and row_type[j] == ROW_UNKNOWN:
@@ -178,7 +180,7 @@ def reference_kernel_sums(
         j = neighbor(nl, i, k)
         r_ij = wp.length(x_i - pa.x[j])
         if r_ij < params.h and r_ij > 0.0:
-            if is_air(j, pa, params) or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+            if share(j, pa, params) < 1.0 or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
                 full = 0
             else:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)

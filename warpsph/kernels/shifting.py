@@ -10,7 +10,7 @@ on a lattice at rest. A shift is capped at ``max_shift``.
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
-from .common import is_air, kernel_grad_w, kernel_w, neighbor
+from .common import kernel_grad_w, kernel_w, neighbor, share
 from .operators import pressure_gradient, velocity_gradient
 
 wp.set_module_options({"enable_backward": False})
@@ -37,7 +37,7 @@ def compute_shift(
 ):
     """Shift dr [m] and its Taylor corrections dv = <grad V>.dr [m/s], dp = rho dr.<grad p/rho> [Pa].
 
-    Boundary particles above the free surface count as air (``common.is_air``), so that the wall
+    Boundary particles above the free surface count as air (``common.share``), so that the wall
     above a contact line does not tilt the surface normal. Free-surface particles keep only the
     tangential part of their shift; particles beside them (the surface band) lose any outward part.
     """
@@ -49,16 +49,17 @@ def compute_shift(
     near_surface = int(0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
+        s_j = share(j, pa, params)
         if pa.kind[j] == FLUID:
             if row_type[j] != ROW_UNKNOWN:
                 near_surface = 1
-        elif is_air(j, pa, params):
+        elif s_j <= 0.0:
             continue
         x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            s += (params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
-            grad_sum += params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            s += (s_j * params.vol * kernel_w(r_ij, params.h, params.w0)) * x_ij
+            grad_sum += s_j * params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
     d = params.shift_eps * s
     if params.shift_fickian == 1:
         d = -params.shift_eps * grad_sum

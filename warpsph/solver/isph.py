@@ -52,6 +52,7 @@ class ISPHSolver:
         self.nbr_count = wp.zeros(n, dtype=wp.int32, device=d)
         self.overflow = wp.zeros(1, dtype=wp.int32, device=d)
         self.corr = wp.zeros(n, dtype=wp.mat22, device=d)
+        self.wet = wp.ones(m.n_rows, dtype=float, device=d)  # walls: the share of their volume the fluid sees
         self.div_r = wp.zeros(n, dtype=float, device=d)
         self.nu_t = wp.zeros(rows, dtype=float, device=d)
         self.v_star = wp.zeros(n, dtype=wp.vec2, device=d)
@@ -114,7 +115,7 @@ class ISPHSolver:
             st = StepInputs()
             st.dt, st.body_force, st.wall_force = self.dt, self.body_force, s.wall_force
             st.tank_offset, st.wall_velocity = s.tank_offset, s.wall_velocity
-            pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr)
+            pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr, self.wet)
             fix = correction.Backstop()
             fix.x_new, fix.v, fix.row_type, fix.contacts = self.x_new, s.v, s.row_type, s.wall_contacts
             fix.removed, fix.mass = s.removed_energy, float(m.params.rho * m.dx * m.dx)
@@ -157,7 +158,7 @@ class ISPHSolver:
         self._launch(geometry.detect_free_surface, m.n_fluid, [s.x, nl, m.params], [self.div_r, s.row_type])
         self._launch(
             geometry.classify_walls, m.n_wall, [s.x, m.kind, m.wall_normal, m.wall_wet, nl, self.inputs(s), m.params],
-            [s.row_type],
+            [s.row_type, self.wet],
         )
         self._launch(geometry.compute_correction, m.n, [self.particles(s), nl, m.params], [self.corr])
 
