@@ -225,7 +225,7 @@ def test_accuracy_chart_quick(tmp_path):
 
 
 # ----------------------------------------------------------------- the defaults in the stressing cases
-# sloshing as in the quick map: 30 mm, 5 periods (see MARGINAL below)
+# sloshing as in the quick map: 30 mm, 5 periods
 SIZES = {"sloshing": ["particles.spacing=0.03", "time.end=7.02"],  # 5 periods, to an output time
          "still_tank": ["particles.spacing=0.05", "time.end=5.0"]}
 
@@ -252,19 +252,16 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
     assert rec["metrics"]["outside_max"] == 0 and rec["metrics"]["t_last"] == pytest.approx(rec["sim_time"])
 
 
-# Measured 2026-12-14 (CPU): the sloshing defaults' clustering (fluid with a neighbour nearer than dx/2)
-# sits on the map's 1 % line and round-off decides the verdict: at 30 mm 0.83 to 1 % (stable in three of
-# four runs whose tolerance differed by 1 %), at 40 mm 1.5 to 2.6 %. Held instead to the 2 % fraction the
-# solver's clustering guard stops at; its pressure noise (3.9 to 4.6 %) stays under the map's 5 %.
-MARGINAL = {"sloshing"}
+# Until 2026-12-20 the sloshing defaults' clustering (fluid with a neighbour nearer than dx/2) sat on the
+# map's 1 % line (0.83 to 1 % at 30 mm; round-off decided the verdict) and were held to the guard's 2 %
+# instead. With the walls' wet/dry band (CPU) it is 0.0 %, the backstop 0.008 contacts per 1,000
+# particle-steps (limit 0.01; 27 put back) and the pressure noise 3.9 %: stable.
 
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
 KNOWN: dict = {
-    # measured 2026-12-15 (CPU, the map's quick sizes): both complete, held off the walls by the backstop
-    # (dam break 0.61, sloshing 0.053 contacts per 1,000 particle-steps against the walls' 0.01)
-    "dam_break": "the wall backstop holds it: 0.61 contacts per 1,000 particle-steps (limit 0.01)",
-    "sloshing": "the wall backstop holds it: 0.053 contacts per 1,000 particle-steps (limit 0.01)",
+    # measured 2026-12-20 (CPU, the map's quick size): it completes, held off the walls by the backstop
+    "dam_break": "the wall backstop holds it: 0.51 contacts per 1,000 particle-steps (limit 0.01)",
 }
 
 
@@ -272,12 +269,6 @@ KNOWN: dict = {
     pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=KNOWN[c])) if c in KNOWN else c
     for c in ["dam_break", "sloshing", "still_tank"]])
 def test_defaults_are_stable_by_the_map(defaults, case):
-    """The map's own verdict on the defaults: no clustering, voids or pressure noise beyond its limits
-    (for MARGINAL cases: clustering held to the guard's fraction instead, every other limit kept)."""
-    rec = defaults[case]
-    if case not in MARGINAL:
-        assert stability.outcome(rec) == ("stable", "")
-        return
-    verdict, why = stability.outcome(rec)
-    assert verdict in ("stable", "degraded") and all(w.startswith("clustering") for w in why.split(", ") if w), why
-    assert rec["metrics"]["clustering"] < 0.02  # guards.max_collapsed_fraction
+    """The map's own verdict on the defaults: no clustering, voids, pressure noise or backstop rate
+    beyond its limits."""
+    assert stability.outcome(defaults[case]) == ("stable", "")

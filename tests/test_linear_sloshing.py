@@ -129,13 +129,13 @@ def test_free_standing_wave_period(wp):
     assert r["decay_per_period"] < r["decay_per_period_viscous"] + 0.02, r["decay_per_period"]
 
 
-@pytest.mark.xfail(strict=True, reason="solver: the free wave gains energy and breaks up in its fifth period "
-                   "(measured 2026-12-20 with benchmarks/free_wave_energy.py: the energy jumps ten- to fifty-fold "
-                   "in period 5 with the clip at 0.5 or 0.25 spacings, at 1 and 0.5 ms; a 2 mm wave does not). "
-                   "The backstop's clip within dx/2 of a wall, where the first row sits, adds a pump of its "
-                   "own (+2.5 % of energy a period at 2 mm, +0.4 % with it narrowed): docs/walls.md")
 def test_free_standing_wave_six_periods(wp):
-    """The same wave for 6 periods: it runs, and loses what viscosity takes, within 1.5 % a period."""
+    """The same wave for 6 periods: it runs, and loses what viscosity takes, within 1.5 % a period.
+    Measured (CPU, 2026-12-20): the amplitude grows 1.0 % a period against viscosity's 0.4 % loss, 1.4
+    of the 1.5 % allowed: the backstop's clip within half a spacing of a wall pumps it (narrowed to
+    0.25, the wave's energy gains 1.4 % a period with no crutch acting; docs/walls.md). Until the walls'
+    wet/dry band it broke up in its fifth period (a = dx/2 put the wall column's top particle at the
+    hard switch)."""
     r = free_wave(0.01, 0.005, periods=6.0)
     assert not r["stopped"], r["stopped"]
     assert abs(r["decay_per_period"] - r["decay_per_period_viscous"]) < 0.015, r["decay_per_period"]

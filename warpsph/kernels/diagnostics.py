@@ -3,7 +3,7 @@ tank, collapsed pairs."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, is_air, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, kernel_w, neighbor, share
 from .neighbors import Sight, sees
 
 wp.set_module_options({"enable_backward": False})
@@ -88,12 +88,13 @@ def sum_inner_kernel_sums(
     q_i = x_i - sight.offset
     s = float(0.0)
     for j in wp.hash_grid_query(sight.grid, wp.vec3(x_i[0], x_i[1], 0.0), params.h):
-        if is_air(j, pa, params):
+        s_j = share(j, pa, params)  # a wall in the wet/dry band with its share
+        if s_j <= 0.0:
             continue
         if not sees(sight, q_i, j, x[j]):
             continue
         r_ij = wp.length(x_i - x[j])
         if r_ij < params.h:
-            s += params.vol * kernel_w(r_ij, params.h, params.w0)
+            s += s_j * params.vol * kernel_w(r_ij, params.h, params.w0)
     wp.atomic_add(sums, SUM_KERNEL_SUMS, s)
     wp.atomic_add(sums, SUM_ROWS, 1.0)

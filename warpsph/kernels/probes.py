@@ -3,7 +3,7 @@ wall forces."""
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, Particles, SPHParams, is_air, kernel_w
+from .common import FLUID, ROW_UNKNOWN, Particles, SPHParams, kernel_w, share
 from .neighbors import Sight, sees
 
 wp.set_module_options({"enable_backward": False})
@@ -44,8 +44,9 @@ def sample_pressure(
     fluid = float(0.0)
     for j in wp.hash_grid_query(sight.grid, q3, params.h):
         r = wp.length(q - x[j])
-        if r < params.h and not is_air(j, pa, params) and sees(sight, probe_x[k], j, x[j]):
-            w = params.vol * kernel_w(r, params.h, params.w0)
+        s_j = share(j, pa, params)  # a wall in the wet/dry band with its share
+        if r < params.h and s_j > 0.0 and sees(sight, probe_x[k], j, x[j]):
+            w = s_j * params.vol * kernel_w(r, params.h, params.w0)
             num += w * pa.p[j]
             den += w
             if pa.kind[j] == FLUID:
