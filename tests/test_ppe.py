@@ -128,3 +128,38 @@ def test_multigrid_preconditioner_is_spd_and_cuts_iterations(wp):
         assert sim.solver.pressure.converged
         iterations[pre] = sim.solver.pressure.iterations
     assert iterations["multigrid"] * 3 <= iterations["jacobi"], iterations
+
+
+def _rhs_with(dt, **solver):
+    """The assembled right-hand side [Pa/m^2] of the column with a random V^n (so that div V^n is
+    not 0) at the step dt [s], the solver table's keys as given."""
+    import warp as wp
+    from warpsph.simulation import Simulation
+
+    sim = Simulation(make_case(fluid=[DAM], solver=solver), "cpu")
+    so, s = sim.solver, sim.state
+    v = np.random.default_rng(3).normal(0.0, 0.05, (sim.model.n_fluid, 2)).astype(np.float32)
+    vv = s.v.numpy()
+    vv[: sim.model.n_fluid] = v
+    s.v = wp.array(vv, dtype=wp.vec2, device="cpu")
+    so.dt.fill_(dt)
+    so.find_neighbors(s)
+    so.compute_geometry(s)
+    so.predict(s)
+    so.assemble_pressure(s)
+    return so.system.rhs_base.numpy().astype(np.float64)
+
+
+def test_divergence_relaxation_time_is_a_share_per_step_of_dt_over_time(wp):
+    """`divergence_relaxation_time` tau removes min(1, dt / tau) of div V^n a step: the same system as
+    `divergence_relaxation` = dt / tau at that dt, whatever dt; and that share matters (0.3 against 1
+    differ), so the check can fail."""
+    full = _rhs_with(1e-3)
+    share = _rhs_with(1e-3, divergence_relaxation=0.3)
+    assert np.abs(full - share).max() > 1e-3 * np.abs(full).max()  # the share changes the source
+    for dt in (1e-3, 2.5e-4):
+        by_time = _rhs_with(dt, divergence_relaxation_time=1e-3 / 0.3)
+        by_share = _rhs_with(dt, divergence_relaxation=dt / (1e-3 / 0.3))
+        np.testing.assert_allclose(by_time, by_share, rtol=1e-5, atol=1e-6 * np.abs(by_share).max())
+    np.testing.assert_allclose(_rhs_with(1e-3, divergence_relaxation_time=1e-4), full, rtol=1e-6,
+                               atol=1e-7 * np.abs(full).max())  # tau under dt: all of it, as 1

@@ -126,6 +126,7 @@ class Model:
         prm.kernel_correction = 1 if s.kernel_correction else 0
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
+        prm.divergence_time = s.divergence_relaxation_time
         prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0
         prm.wall_damping = s.wall_damping
         prm.wall_damping_distance = s.wall_damping_distance * self.dx

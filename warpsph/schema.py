@@ -121,6 +121,7 @@ class Solver(_Table):
     wall_iterations: Annotated[int, Meta(ge=1, le=20, description="solves a step, each followed by the walls' Neumann update")] = 3
     wall_iteration_tolerance: Annotated[float, Meta(ge=0, lt=1, description="tolerance of the solves before a step's last (0: `tolerance`); 1e-3 saved 32 % of the diagonal-preconditioned iterations on the sloshing case")] = 0.0
     divergence_relaxation: Annotated[float, Meta(gt=0, le=1, description="share of the divergence V^n still has that a step removes (1: the paper; lower is quieter but not incompressible, docs/sloshing.md)")] = 1.0
+    divergence_relaxation_time: Annotated[float, Meta(ge=0, description="[s] > 0: the divergence V^n still has is removed over this time instead of a share a step (a step of dt removes min(1, dt / time) of it, so the correction per second is the same at any dt; `divergence_relaxation` must then stay 1). 3.3 ms is the sloshing case's 0.3 a step at 1 ms, and keeps that flow at 0.25 ms, where 0.3 a step sprays (`docs/time_step.md`); 0 = off")] = 0.0
     density_relaxation_time: Annotated[float, Meta(ge=0, description="[s] the density-invariant term of the pressure equation's source (Asai et al. 2012's mixed form): where particles have spread or crowded, the source restores each particle's kernel sum in the layout the run starts from (a full lattice's, or a stretched wave's) over this time; 0 = off. 0.05 s holds the fluid's area to 0.1-0.2 % and all but removes the wall backstop's contacts in the dam break (`docs/time_step.md`)")] = 0.0
     wall_damping: Annotated[float, Meta(ge=0, le=10, description="the wall term of the pressure equation's source, kappa: a fluid particle within `wall_damping_distance` of its nearest wall or dummy particle and closing on it at v_n gets the source of the expansion rate kappa v_n / y, y its gap to the wall's face (the rate its approach closes the gap at), so that its pressure slows the approach; one moving away gets nothing. 0 = off. 2 takes the dam break's put-backs of inner fluid from 804 to 11 with the clip narrowed to 0.25; free-surface particles it does not reach, and in a gentle wave it pumps as the clip does (`docs/walls.md`)")] = 0.0
     wall_damping_distance: Annotated[float, Meta(gt=0.5, le=2, description="in spacings: the reach of the wall term, as the distance to the nearest wall or dummy particle (a lattice's first row stands at 1, half a spacing off the face)")] = 1.0
@@ -128,6 +129,11 @@ class Solver(_Table):
     collision_restitution: Annotated[float, Meta(ge=0, le=1, description="share of the closing speed such a pair keeps, reversed")] = 0.2
     wall_wet_band: Annotated[float, Meta(ge=0, le=2, description="in spacings: the band over which a wall particle goes from dry (left out, as air) to wet (its pressure extrapolated from the fluid, Eq. 18), by the height of its highest fluid neighbour against it (wet from level, dry from one spacing below). In the band the fluid sees that share of its volume, so a contact line moving up or down a wall meets no switch (`docs/walls.md`); 0: the hard switch at half a spacing below")] = 1.0
     wall_clip_distance: Annotated[float, Meta(ge=0.25, le=1, description="the wall backstop's clip (in spacings): a fluid particle nearer a solid than this loses its wall-ward velocity (counted: `wall_clips`); 0.25 leaves only the put-back at a quarter spacing. 0.5 holds violent flows off the walls, but pumps the fluid off them in gentle ones (a free wave gains energy, `docs/walls.md`)")] = 0.5
+
+    def __post_init__(self):
+        if self.divergence_relaxation_time > 0 and self.divergence_relaxation != 1.0:
+            raise field_error("divergence_relaxation_time", f"takes the place of divergence_relaxation "
+                              f"(= {self.divergence_relaxation!r}): leave that at 1")
 
 
 class _Probe(_Table, tag_field="kind"):

@@ -41,6 +41,7 @@ class SPHParams:
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
+    divergence_time: float  # [s] > 0: the share a step removes is min(1, dt / divergence_time) instead
     density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
     wall_damping: float  # kappa of the PPE's wall term [-] (0: off)
     wall_damping_distance: float  # the wall term's reach from the nearest solid particle [m]

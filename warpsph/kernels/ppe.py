@@ -134,8 +134,11 @@ def assemble_ppe(
     system.diag[i] = d
     system.div_v[i] = div
     # the divergence V^n still has (the projection is approximate) is removed at the rate
-    # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt
+    # divergence_relaxation a step: 1 is the paper's full correction, whose noise grows as 1 / dt;
+    # or over the time divergence_time whatever dt (the same correction per second at any step)
     gamma = params.divergence_relaxation
+    if params.divergence_time > 0.0:
+        gamma = wp.min(1.0, dt[0] / params.divergence_time)
     rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, step.wall_force[0])
     # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
     # particles have spread (s_i below a full lattice's) the source draws them in, over the time
