@@ -133,15 +133,13 @@ def test_multigrid_preconditioner_is_spd_and_cuts_iterations(wp):
 def _rhs_with(dt, **solver):
     """The assembled right-hand side [Pa/m^2] of the column with a random V^n (so that div V^n is
     not 0) at the step dt [s], the solver table's keys as given."""
-    import warp as wp
     from warpsph.simulation import Simulation
 
     sim = Simulation(make_case(fluid=[DAM], solver=solver), "cpu")
     so, s = sim.solver, sim.state
-    v = np.random.default_rng(3).normal(0.0, 0.05, (sim.model.n_fluid, 2)).astype(np.float32)
-    vv = s.v.numpy()
-    vv[: sim.model.n_fluid] = v
-    s.v = wp.array(vv, dtype=wp.vec2, device="cpu")
+    v = s.v.numpy()
+    v[: sim.model.n_fluid] = np.random.default_rng(3).normal(0.0, 0.05, (sim.model.n_fluid, 2))
+    s.v.assign(v)  # in place: the solver's bundles hold this array
     so.dt.fill_(dt)
     so.find_neighbors(s)
     so.compute_geometry(s)
