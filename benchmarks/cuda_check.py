@@ -1,6 +1,11 @@
 """The simulator on a CUDA device against the CPU, where no test runner is installed (a GPU host).
 
-    python -m benchmarks.cuda_check [--out FILE.json]
+    python -m benchmarks.cuda_check [--out FILE.json] [--reference CPU.json]
+    python -m benchmarks.cuda_check --write-reference CPU.json     (on any machine: the CPU's side)
+
+A GPU host whose Warp cannot build CPU kernels (a wheel staged without its CPU compiler) takes the
+CPU's figures from --reference, written beforehand on a machine that can
+(benchmarks/results/cuda_check_cpu_reference.json is one, for the commit it names).
 
 Checks, each printed PASS or FAIL with its figures (exit 1 when one fails):
 - cpu_vs_cuda (both preconditioners): a water column collapsing for 0.05 s (tests/test_cuda.py's
@@ -35,16 +40,42 @@ def _case(**tables):
     return case_from_dict(d)
 
 
-def cpu_vs_cuda(preconditioner: str) -> dict:
+def _column_case(preconditioner: str):
+    return _case(solver={"preconditioner": preconditioner},
+                 probes=[{"name": "front", "kind": "front"}, {"name": "p", "kind": "pressure", "position": [0.0, 0.05]}])
+
+
+def _column(preconditioner: str, device: str) -> dict:
     from warpsph.simulation import Simulation
 
-    case = _case(solver={"preconditioner": preconditioner},
-                 probes=[{"name": "front", "kind": "front"}, {"name": "p", "kind": "pressure", "position": [0.0, 0.05]}])
-    out = {}
-    for device in ("cpu", "cuda"):
-        sim = Simulation(case, device)
-        sim.advance(0.05)
-        out[device] = sim.probe_values()
+    sim = Simulation(_column_case(preconditioner), device)
+    sim.advance(0.05)
+    return sim.probe_values()
+
+
+def _plate_case():
+    from warpsph.config import load_case
+
+    return load_case(os.path.join(ROOT, "cases", "paper", "vertical_D050.toml"),
+                     ["particles.spacing=0.03", "time.end=0.3", "output.snapshots=false"])
+
+
+def _plate(device: str) -> dict:
+    from warpsph.simulation import Simulation
+
+    sim = Simulation(_plate_case(), device)
+    sim.advance(0.3)
+    return {**sim.probe_values(), "through": int(sim.state.wall_contacts.numpy()[2])}
+
+
+def cpu_reference() -> dict:
+    """The CPU's side of every check that has one: {check name: its values}."""
+    return {"cpu_vs_cuda_jacobi": _column("jacobi", "cpu"), "cpu_vs_cuda_multigrid": _column("multigrid", "cpu"),
+            "thin_plate": _plate("cpu")}
+
+
+def cpu_vs_cuda(preconditioner: str, cpu: dict | None = None) -> dict:
+    out = {"cpu": cpu if cpu is not None else _column(preconditioner, "cpu"), "cuda": _column(preconditioner, "cuda")}
     err = max(abs(out["cuda"][k] - out["cpu"][k]) / max(abs(out["cpu"][k]), 1e-12) for k in ("front", "p"))
     return {"ok": bool(np.isfinite(err) and err < 1e-3), "rel_err": err, **{d: out[d] for d in out}}
 
@@ -65,17 +96,8 @@ def graph_vs_plain() -> dict:
     return {"ok": bool(np.isfinite(err) and err < 1e-4), "rel_err": err}
 
 
-def thin_plate() -> dict:
-    from warpsph.config import load_case
-    from warpsph.simulation import Simulation
-
-    case = load_case(os.path.join(ROOT, "cases", "paper", "vertical_D050.toml"),
-                     ["particles.spacing=0.03", "time.end=0.3", "output.snapshots=false"])
-    out = {}
-    for device in ("cpu", "cuda"):
-        sim = Simulation(case, device)
-        sim.advance(0.3)
-        out[device] = {**sim.probe_values(), "through": int(sim.state.wall_contacts.numpy()[2])}
+def thin_plate(cpu: dict | None = None) -> dict:
+    out = {"cpu": cpu if cpu is not None else _plate("cpu"), "cuda": _plate("cuda")}
     key = next(k for k in out["cpu"] if k != "through")
     err = abs(out["cuda"][key] - out["cpu"][key]) / max(abs(out["cpu"][key]), 1e-12)
     return {"ok": bool(err < 1e-2 and out["cuda"]["through"] == 0), "probe": key, "rel_err": err, **out}
@@ -84,19 +106,34 @@ def thin_plate() -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None)
+    ap.add_argument("--reference", default=None, help="the CPU's figures, from --write-reference")
+    ap.add_argument("--write-reference", default=None, metavar="FILE", help="write the CPU's figures and stop")
     a = ap.parse_args(argv)
+    import subprocess
+
     import warp as wp
 
     wp.config.log_level = wp.LOG_ERROR
     wp.config.quiet = True
     wp.init()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    if a.write_reference:
+        with open(a.write_reference, "w") as f:
+            json.dump({"commit": commit, "warp": wp.__version__, **cpu_reference()}, f, indent=1, default=float)
+        print(f"wrote {a.write_reference}")
+        return 0
+    ref = {}
+    if a.reference:
+        with open(a.reference) as f:
+            ref = json.load(f)
     if not wp.is_cuda_available():
         print("no CUDA device here")
         return 2
     record = {"device": wp.get_device("cuda").name, "warp": wp.__version__, "checks": {}}
-    checks = [("cpu_vs_cuda_jacobi", lambda: cpu_vs_cuda("jacobi")),
-              ("cpu_vs_cuda_multigrid", lambda: cpu_vs_cuda("multigrid")),
-              ("graph_vs_plain", graph_vs_plain), ("thin_plate", thin_plate)]
+    record["cpu_reference"] = {"file": a.reference, "commit": ref.get("commit")} if a.reference else "computed here"
+    checks = [("cpu_vs_cuda_jacobi", lambda: cpu_vs_cuda("jacobi", ref.get("cpu_vs_cuda_jacobi"))),
+              ("cpu_vs_cuda_multigrid", lambda: cpu_vs_cuda("multigrid", ref.get("cpu_vs_cuda_multigrid"))),
+              ("graph_vs_plain", graph_vs_plain), ("thin_plate", lambda: thin_plate(ref.get("thin_plate")))]
     failed = 0
     for name, fn in checks:
         t0 = time.perf_counter()

@@ -22,6 +22,8 @@
 # `study` (about 4 minutes): the seven-case baffle study at 10 mm (STUDY_DX: one or more spacings), 20 periods,
 # one case at a time (study_log.txt, study.tgz: the runs' summaries and probes, study_records.jsonl); each run
 # checkpoints every period, so a call cut by STUDY_S is taken up by the next call on the warm machine.
+# `check` (about 1 minute): benchmarks/cuda_check.py against benchmarks/results/cuda_check_cpu_reference.json
+# (rewrite it here with `python -m benchmarks.cuda_check --write-reference FILE` when the kernels change).
 # `random` (RANDOM_S, default 500 s): RANDOM_COUNT random cases of tests/random_cases.py, the defaults untouched
 # (benchmarks/random_batch.py), one record line each in random_batch.jsonl.
 # `front` (FRONT_S, default 300 s): the dam-break front at a/40, a/80, a/160 and cfl 0.4, 0.2, 0.1.
@@ -116,6 +118,11 @@ elif [ "$mode" = 4m ]; then
     --set motion.ramp=1.404 --label "4M, smooth start"
   b step_sloshing_4M_walls10 .devnew 100 --sizes $S4 --steps 10 --warmup 2 --stage-steps 1 --no-baseline \
     --set solver.wall_iterations=10 --label "4M, impulsive start, ten wall rounds"
+elif [ "$mode" = check ]; then
+  # the kernels on CUDA against the CPU's figures recorded here (the staged Warp cannot build CPU kernels there)
+  (cd "$R/.devnew" && timeout "${CHECK_S:-150}" python3 -m benchmarks.cuda_check --out "$O/cuda_check.json" \
+     --reference "$R/benchmarks/results/cuda_check_cpu_reference.json") > "$O/cuda_check_log.txt" 2>&1
+  echo "rc=$?" >> "$O/cuda_check_log.txt"
 elif [ "$mode" = more ]; then
   run5mm 100
   viewer 150
