@@ -1,5 +1,5 @@
-"""Volume kept: the fluid's area (inner kernel sums) and mean level against t = 0, reported in the
-progress line and summary.json (warpsph/volume.py)."""
+"""Volume kept: the fluid's area (where its kernel sum is 1/2 or more), its packing (inner kernel
+sums) and mean level against t = 0, reported in the progress line and summary.json (warpsph/volume.py)."""
 
 import json
 
@@ -25,6 +25,7 @@ def test_still_tank_keeps_its_volume_and_the_measure_sees_a_squeeze(wp):
     sim.state.x.assign(x)
     v = sim.measure_volume()
     assert -0.025 < v["area_drift"] < -0.015 and -0.025 < v["level_drift"] < -0.015
+    assert -0.025 < v["kernel_sum_drift"] < -0.015
     assert sim.volume_worst["area_drift"] == v["area_drift"]
 
 
@@ -35,5 +36,32 @@ def test_volume_in_summary_and_progress(wp, tmp_path, capsys):
     assert Run(case, str(tmp_path), device="cpu").execute() == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     vol = summary["volume"]
-    assert set(vol) == {"area_drift", "area_drift_max", "level_drift", "level_drift_max"}
+    assert set(vol) == {"area_drift", "area_drift_max", "kernel_sum_drift", "kernel_sum_drift_max",
+                        "level_drift", "level_drift_max"}
     assert all(np.isfinite(list(vol.values()))) and abs(vol["area_drift_max"]) < 1e-3
+
+
+def test_the_area_does_not_read_disorder_but_the_kernel_sum_does(wp):
+    """The same particles jittered by +-0.25 spacings (the same number in the same tank, so the same
+    volume): the wet area moves by under 1 % and a third of what the inner kernel sums read (measured
+    at this 20 mm, 600 particles: -0.58 % against -2.3 %; at 10 mm -0.19 % against -2.4 %: the area's
+    error is at the edges and halves with the spacing, the kernel sum's stays). Then the fluid
+    stretched by 3 % in height: the area reads it."""
+    from warpsph.simulation import Simulation
+
+    sim = Simulation(make_case(time={"end": 1.0, "output_interval": 0.5}), "cpu")
+    nf = sim.model.n_fluid
+    x0 = sim.state.x.numpy().copy()
+    x = x0.copy()
+    rng = np.random.default_rng(3)
+    x[:nf] += rng.uniform(-0.25, 0.25, (nf, 2)) * sim.model.dx
+    x[:nf, 1] = np.maximum(x[:nf, 1], 0.5 * sim.model.dx)  # not into the floor
+    sim.state.x.assign(x)
+    v = sim.measure_volume()
+    assert -0.04 < v["kernel_sum_drift"] < -0.01, v
+    assert abs(v["area_drift"]) < 0.01 and abs(v["area_drift"]) < abs(v["kernel_sum_drift"]) / 3, v
+    x = x0.copy()
+    x[:nf, 1] *= 1.03
+    sim.state.x.assign(x)
+    v = sim.measure_volume()
+    assert 0.025 < v["area_drift"] < 0.035, v

@@ -218,8 +218,11 @@ class Run:
             "wall_contacts_per_1000_particle_steps": crutches["wall_contacts"] * per_1000,
             "wall_clips_per_1000_particle_steps": crutches["wall_clips"] * per_1000,
             "collisions_per_1000_particle_steps": crutches["collisions"] * per_1000,
-            # the fluid's area (inner kernel sums) and mean level against t = 0, at the end and worst
+            # the fluid's area (where its kernel sum is 1/2 or more), its packing (inner kernel sums)
+            # and its mean level against t = 0, at the end and worst (volume.py)
             "volume": {"area_drift": sim.volume_last["area_drift"], "area_drift_max": sim.volume_worst["area_drift"],
+                       "kernel_sum_drift": sim.volume_last["kernel_sum_drift"],
+                       "kernel_sum_drift_max": sim.volume_worst["kernel_sum_drift"],
                        "level_drift": sim.volume_last["level_drift"],
                        "level_drift_max": sim.volume_worst["level_drift"]},
             "device_bytes_per_particle": sim.device_bytes() / m.n,

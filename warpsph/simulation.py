@@ -59,7 +59,7 @@ class Simulation:
         self.solver.prepare(self.state)
         self.volume = VolumeMonitor(self.model, self.solver)
         self.volume_last = self.measure_volume()  # the reference: t = 0
-        self.volume_worst = {"area_drift": 0.0, "level_drift": 0.0}
+        self.volume_worst = {"area_drift": 0.0, "kernel_sum_drift": 0.0, "level_drift": 0.0}
         m = self.model
         self.max_speed_guard = effective_max_speed(case)
         self.g_mag = math.hypot(*m.gravity)
@@ -227,8 +227,12 @@ class Simulation:
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
         readback.restore_crutch_counts(s, scalars)
         if "volume_s0" in scalars:  # measured from the run's own start
-            self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"]})
+            self.volume.restore({"s0": scalars["volume_s0"], "level0": scalars["volume_level0"],
+                                 "area0": scalars.get("volume_area0")})
             self.volume_worst = {k: float(scalars.get(f"volume_worst_{k}", 0.0)) for k in self.volume_worst}
+            if scalars.get("volume_area0") is None:  # a checkpoint from before the wet area: measure from here
+                self.volume.area0 = None
+                self.volume.area0 = self.measure_volume()["area"]
 
     def device_bytes(self) -> int:
         """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
