@@ -65,3 +65,27 @@ def test_the_area_does_not_read_disorder_but_the_kernel_sum_does(wp):
     sim.state.x.assign(x)
     v = sim.measure_volume()
     assert 0.025 < v["area_drift"] < 0.035, v
+
+
+def test_the_volume_term_gives_a_squeezed_tank_its_area_back(wp):
+    """Still water squeezed to 97 % of its height, then 0.6 s: with `volume_relaxation_time = 0.1`
+    the wet area comes back to within 1 % of the start; without it, the squeeze stays (no term
+    restores a volume the divergence-free projection was handed)."""
+    from warpsph.simulation import Simulation
+
+    def run(tau):
+        sim = Simulation(make_case(time={"end": 1.0, "output_interval": 0.5},
+                                   solver={"volume_relaxation_time": tau}), "cpu")
+        x = sim.state.x.numpy().copy()
+        nf = sim.model.n_fluid
+        x[:nf, 1] = 0.5 * sim.model.dx + (x[:nf, 1] - 0.5 * sim.model.dx) * 0.97
+        sim.state.x.assign(x)
+        start = sim.measure_volume()["area_drift"]
+        sim.advance(0.6)
+        return start, sim.measure_volume()["area_drift"]
+
+    start, with_term = run(0.1)
+    _, without = run(0.0)
+    assert start < -0.025
+    assert abs(with_term) < 0.01, (start, with_term, without)
+    assert without < -0.02, (start, with_term, without)

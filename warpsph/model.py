@@ -128,6 +128,7 @@ class Model:
         prm.divergence_relaxation = s.divergence_relaxation
         prm.divergence_time = s.divergence_relaxation_time
         prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0
+        prm.volume_rate = 1.0 / s.volume_relaxation_time if s.volume_relaxation_time > 0 else 0.0
         prm.wall_damping = s.wall_damping
         prm.wall_damping_distance = s.wall_damping_distance * self.dx
         prm.kernel_sum_rest = lattice_kernel_sum(case.particles.support_ratio)

@@ -125,6 +125,9 @@ class Simulation:
             if last:  # land exactly on the output time
                 s.t = t_target
             self.check_guards()
+            if self.model.params.volume_rate > 0.0:  # the volume term's input, one host read a chunk
+                e = self.measure_volume()["area_drift"]
+                self.solver.volume_error.assign(np.array([e if np.isfinite(e) else 0.0], dtype=np.float32))
             if on_chunk is not None:
                 on_chunk(self)
 

@@ -43,6 +43,7 @@ class SPHParams:
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
     divergence_time: float  # [s] > 0: the share a step removes is min(1, dt / divergence_time) instead
     density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
+    volume_rate: float  # 1 / tau of the volume term [1/s] (0: off)
     wall_damping: float  # kappa of the PPE's wall term [-] (0: off)
     wall_damping_distance: float  # the wall term's reach from the nearest solid particle [m]
     kernel_sum_rest: float  # sum_j V_j W_ij of a full lattice support [-] (the density term's reference)
@@ -94,6 +95,7 @@ class StepInputs:
     wall_force: wp.array(dtype=wp.vec2)  # g - the walls' acceleration [m/s^2] (Eq. 18), (1,)
     tank_offset: wp.array(dtype=wp.vec2)  # the tank's displacement [m], (1,)
     wall_velocity: wp.array(dtype=wp.vec2)  # the walls' velocity in the solve frame [m/s], (1,)
+    volume_error: wp.array(dtype=float)  # the fluid's area drift A / A_0 - 1 [-] (the volume term), (1,)
 
 
 def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None, wet=None) -> Particles:

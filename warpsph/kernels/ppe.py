@@ -146,6 +146,10 @@ def assemble_ppe(
     # The target is the particle's own kernel sum at the start: each keeps the volume it was given
     if params.density_rate > 0.0 and full != 0:
         rhs -= params.rho * params.density_rate * (1.0 - s_i / kernel_sum_ref[i]) / dt[0]
+    # volume term: the fluid's measured area drift e (between chunks) removed over 1 / volume_rate by
+    # the same compression rate on every inner row (a source of -volume_rate e [1/s])
+    if params.volume_rate > 0.0:
+        rhs -= params.rho * params.volume_rate * step.volume_error[0] / dt[0]
     # wall term (wall_damping kappa): a particle within reach of its nearest wall or dummy particle
     # and closing on it at v_n (its V^n relative to the wall's) gets the source of the expansion rate
     # kappa v_n / y, y its gap to the wall's face (wall particles stand half a spacing behind it): its
