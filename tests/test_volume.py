@@ -89,3 +89,21 @@ def test_the_volume_term_gives_a_squeezed_tank_its_area_back(wp):
     assert start < -0.025
     assert abs(with_term) < 0.01, (start, with_term, without)
     assert without < -0.02, (start, with_term, without)
+
+
+def test_a_restart_with_the_volume_term_continues_bit_for_bit(wp):
+    """The volume term's input is measured again when a checkpoint is put back, so a resumed run
+    steps exactly as one that ran through (CPU)."""
+    from warpsph.simulation import Simulation
+
+    case = make_case(time={"end": 1.0, "output_interval": 0.5}, solver={"volume_relaxation_time": 0.1},
+                     motion={"kind": "sine", "amplitude": 0.01, "period": 0.8})
+    ref = Simulation(case, "cpu")
+    ref.advance(0.2)
+    first = Simulation(case, "cpu")
+    first.advance(0.1)
+    arrays, scalars = first.checkpoint_state()  # what a checkpoint holds
+    resumed = Simulation(case, "cpu")
+    resumed.restore_state(arrays, scalars)
+    resumed.advance(0.2)
+    np.testing.assert_array_equal(resumed.state.x.numpy(), ref.state.x.numpy())

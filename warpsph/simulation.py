@@ -125,9 +125,7 @@ class Simulation:
             if last:  # land exactly on the output time
                 s.t = t_target
             self.check_guards()
-            if self.model.params.volume_rate > 0.0:  # the volume term's input, one host read a chunk
-                e = self.measure_volume()["area_drift"]
-                self.solver.volume_error.assign(np.array([e if np.isfinite(e) else 0.0], dtype=np.float32))
+            self._feed_volume_term()
             if on_chunk is not None:
                 on_chunk(self)
 
@@ -174,6 +172,13 @@ class Simulation:
         self.solver.build_grid(self.state)
         offset = (self.tank_offset(), 0.0)
         return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
+
+    def _feed_volume_term(self) -> None:
+        """The volume term's input (``[solver] volume_relaxation_time``): the area drift now, written to
+        the solver's device scalar between chunks (one host read a chunk; nothing when the term is off)."""
+        if self.model.params.volume_rate > 0.0:
+            e = self.measure_volume()["area_drift"]
+            self.solver.volume_error.assign(np.array([e if np.isfinite(e) else 0.0], dtype=np.float32))
 
     def measure_volume(self, grid_ready: bool = False) -> dict:
         """The fluid's area and mean-level drift now ([-], volume.VolumeMonitor; a host read), and the
@@ -236,6 +241,7 @@ class Simulation:
             if scalars.get("volume_area0") is None:  # a checkpoint from before the wet area: measure from here
                 self.volume.area0 = None
                 self.volume.area0 = self.measure_volume()["area"]
+        self._feed_volume_term()
 
     def device_bytes(self) -> int:
         """Bytes of device memory held in Warp arrays by this simulation (the hash grid aside)."""
