@@ -24,8 +24,9 @@ iteration to the next that ran away at rows under a disordered surface (measured
 its particles jittered by +-dx/4 blew up at 0.2 s with it, and stays below 1.5 m/s without it).
 
 Optional source terms beside the divergence (each off by default and then absent from the sums):
-the density-invariant term (``density_relaxation_time``) and the wall term (``wall_damping``), both
-in ``assemble_ppe``.
+the density-invariant term (``density_relaxation_time``), the volume term (``volume_relaxation_time``:
+the measured area drift in ``StepInputs.volume_error``) and the wall term (``wall_damping``), all in
+``assemble_ppe``.
 
 Storage (``PPEArrays``): ``weight`` a_ij of an unknown coupling (0 otherwise), per neighbour slot of
 the fluid (n_fluid * max_neighbors,); ``diag`` and ``rhs`` [Pa/m^2] per fluid row. The solvers'
