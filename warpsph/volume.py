@@ -9,7 +9,7 @@
 - ``kernel_sum_drift`` [-]: <s>_0 / <s> - 1 from the inner particles' kernel sums s_i = sum_j V_j W_ij.
   It reads a fluid that spread or crowded, but also disorder: with the kernel's support of 2.6
   spacings a lattice jittered by +-0.2 to 0.3 spacings at the same density has a mean kernel sum
-  1.4 to 3.5 % above the lattice's (docs/time_step.md), so a flow that loses its start lattice reads
+  1.4 to 3.5 % above the lattice's (docs/volume.md), so a flow that loses its start lattice reads
   1-3 % "compressed". The packing's measure, not the volume's.
 - ``level_drift`` [-]: the mean free-surface height over the same stations (the crossing of 1/2,
   dry stations left out), minus its value at t = 0, over the initial mean depth. It also moves with
