@@ -10,8 +10,9 @@ CPU's figures from --reference, written beforehand on a machine that can
 Checks, each printed PASS or FAIL with its figures (exit 1 when one fails):
 - cpu_vs_cuda (both preconditioners): a water column collapsing for 0.05 s (tests/test_cuda.py's
   case), the front and a wall pressure within 1e-3 of the CPU's;
-- graph_vs_plain: a swayed tank stepped as one captured CUDA graph and launch by launch, x, v and p
-  within 1e-4 of each other (float sums in another order may differ in the last bits);
+- graph_vs_plain: a swayed tank stepped for 0.05 s in five chunks as captured CUDA graphs and launch by
+  launch, x, v and p within 1e-4 of each other (float atomics make two CUDA runs differ in the last
+  bits; plain against plain again is recorded beside it);
 - thin_plate: the paper's tank with its D/L = 0.5 plate of no thickness, 30 mm, 0.3 s, the wall
   probe within 1e-2 of the CPU's and no particle through the plate.
 """
@@ -86,14 +87,29 @@ def graph_vs_plain() -> dict:
     case = _case(fluid=[{"min": [0.0, 0.0], "max": [0.6, 0.2]}], particles={"spacing": 0.01},
                  motion={"kind": "sine", "amplitude": 0.01, "period": 0.8})
     res = {}
-    for graph in (True, False):
+    for name, graph in (("graph", True), ("plain", False), ("plain_again", False)):
         sim = Simulation(case, "cuda")
         sim.stepper.use_graph = graph
-        sim.advance(0.1)
-        res[graph] = sim.state.numpy()
-    err = max(float(np.max(np.abs(res[True][k] - res[False][k]))) / max(float(np.max(np.abs(res[False][k]))), 1e-12)
-              for k in ("x", "v", "p"))
-    return {"ok": bool(np.isfinite(err) and err < 1e-4), "rel_err": err}
+        for i in range(5):  # five chunks: the graph's per-chunk inputs are rewritten between replays
+            sim.advance(0.01 * (i + 1))
+        res[name] = sim.state.numpy()
+
+    def rel(a: str, b: str, norm) -> float:
+        return max(norm(res[a][k] - res[b][k]) / max(norm(res[b][k]), 1e-12) for k in ("x", "v", "p"))
+
+    def rms(a):
+        return float(np.sqrt(np.mean(np.square(a))))
+
+    def peak(a):
+        return float(np.max(np.abs(a)))
+
+    # float atomics make CUDA runs differ from one another in the last bits; by 0.1 s a particle that tips
+    # a discrete choice (the free-surface flag, the backstop) one way in one run has grown that to ~3e-4,
+    # plain against plain as much as graph against plain (H100, 2026-12-21): so 0.05 s, where runs agree
+    # to ~3e-6, and the largest difference of any particle
+    err = rel("graph", "plain", peak)
+    return {"ok": bool(np.isfinite(err) and err < 1e-4), "rel_err": err, "rel_err_rms": rel("graph", "plain", rms),
+            "plain_vs_plain_rms": rel("plain_again", "plain", rms), "plain_vs_plain_peak": rel("plain_again", "plain", peak)}
 
 
 def thin_plate(cpu: dict | None = None) -> dict:
