@@ -167,9 +167,11 @@ def describe(d: dict) -> str:
 
 def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     """Run a case dict to its end, output time after output time. Returns status ("completed",
-    "unstable": a guard tripped, "nan_probe": a probe read NaN), the diagnosis, the first NaN
-    probe reading, the fluid particle count, steps, wall contacts (and per 1,000 particle-steps),
-    the time of the last output reached and the wall time [s] (build and kernel loading included).
+    "unstable": a guard tripped, non-finite values included), the diagnosis, the first reading
+    with a dry probe (NaN: no fluid at it, which a violent slosh can leave at a wall; it stops
+    nothing, the guards watch the fluid) and the number of dry readings, the fluid particle count,
+    steps, wall contacts (and per 1,000 particle-steps), the time of the last output reached and
+    the wall time [s] (build and kernel loading included).
     ``progress(sim, values)``, if given, is called at each output time (the command line prints a line)."""
     from warpsph.config import case_from_dict
     from warpsph.simulation import Simulation, Unstable
@@ -178,7 +180,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     case = case_from_dict(copy.deepcopy(d))
     sim = Simulation(case, device)
     n_out = max(1, round(case.time.end / case.time.output_interval))
-    status, diagnosis, nan_probe, t_reached = "completed", "", None, 0.0
+    status, diagnosis, nan_probe, dry, t_reached = "completed", "", None, 0, 0.0
     try:
         for k in range(1, n_out + 1):  # n_out equal intervals, the last landing on time.end exactly
             t_out = case.time.end * k / n_out
@@ -186,10 +188,9 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
             values = sim.probe_values()
             bad = {name: v for name, v in values.items() if not math.isfinite(v)}
             if bad:
-                status = "nan_probe"
-                nan_probe = {"t": sim.state.t, "step": sim.state.step, **values}
-                diagnosis = f"t = {sim.state.t:.6g} s, step {sim.state.step}: probe(s) {sorted(bad)} read NaN ({values})"
-                break
+                dry += len(bad)
+                if nan_probe is None:
+                    nan_probe = {"t": sim.state.t, "step": sim.state.step, **values}
             t_reached = sim.state.t
             if progress is not None:
                 progress(sim, values)
@@ -199,7 +200,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     steps = sim.state.step
     n_fluid = sim.model.n_fluid
     return {
-        "status": status, "diagnosis": diagnosis, "nan_probe": nan_probe,
+        "status": status, "diagnosis": diagnosis, "nan_probe": nan_probe, "dry_probe_readings": dry,
         "n_fluid": n_fluid, "steps": steps, "t_reached": t_reached, "t_end": case.time.end,
         "wall_contacts": contacts,
         "wall_escapes": int(sim.state.wall_contacts.numpy()[2]),

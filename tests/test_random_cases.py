@@ -1,5 +1,7 @@
 """Random sloshing cases nobody tuned (tests/random_cases.py draws them from a seed): each runs to its
-end with every solver setting at its default, no guard tripped and no NaN in the probes.
+end with every solver setting at its default and no guard tripped (the guards stop a run with any
+non-finite value in the fluid; a probe that reads NaN because no fluid is at it, a wall left dry by a
+violent slosh, is counted in ``dry_probe_readings`` and stops nothing).
 
 CI: seed 0, cases 0-3, 1,000-2,000 fluid particles, 2 forcing periods each (11.8 s of simulated time,
 11,832 steps in all; measured 106 s of runs on this machine's CPU, one core, the other one busy). By hand, any seed and more cases, larger or longer:
