@@ -150,9 +150,35 @@ def test_guards_read_from_diagnoses_and_outcomes():
     assert stability.snapshot_every(60) == 2 and stability.snapshot_every(211) == 8
 
 
+def test_repeats_of_a_cell_and_their_verdict():
+    """--repeats: each repeat's step 1 % shorter again than the last (its own cfl and dt_max, whatever
+    the variant set), ids <cell>/r<k>; a cell is stable only where every repeat is, and says in how
+    many repeats its worst outcome came."""
+    specs, layout = stability.matrix(True, "cpu", ["sloshing"], ["default", "cfl 0.2"], repeats=3)
+    ids = [s.id for s in specs]
+    cell = layout["sloshing"]["cfl 0.2"]
+    assert ids.count(cell) == 1 and f"{cell}/r1" in ids and f"{cell}/r2" in ids and len(ids) == 6
+    by = {s.id: s for s in specs}
+    assert by[f"{cell}/r2"].overrides[-2:] == ["time.cfl=0.196", "time.dt_max=0.00098"]
+    default = layout["sloshing"]["default"]
+    assert by[f"{default}/r1"].overrides[-2:] == ["time.cfl=0.99", "time.dt_max=0.00099"]  # the case's cfl 1
+    ok = {"status": "completed", "exit_code": 0, "wall_contacts": 0, "steps": 100, "particles": {"fluid": 1000},
+          "metrics": {"outside_max": 0, "speed": 0.5, "max_speed": 1.0, "clustering": 0.0, "voids": 0.0,
+                      "pressure_noise": 0.01}}
+    leaning = {**ok, "wall_contacts": 5}
+    by_id = {"c": ok, "c/r1": ok, "c/r2": ok}
+    assert stability.cell_outcome(by_id, "c") == ("stable", "3 of 3")
+    by_id["c/r2"] = leaning
+    assert stability.cell_outcome(by_id, "c") == ("degraded", "in 1 of 3: backstop 0.05 per 1,000 particle-steps")
+    by_id["c/r1"] = {"status": "unstable", "guard": "max speed", "t_fail": 2.0}
+    assert stability.cell_outcome(by_id, "c") == ("failed", "in 1 of 3: max speed at t = 2 s")
+    assert stability.cell_outcome({"d": ok}, "d") == ("stable", "")  # no repeats: the run's own verdict
+    assert [r is ok for r in stability.cell_records(by_id, "c")] == [True, False, False]
+
+
 def test_bad_chart_input_is_one_line_exit_2(tmp_path):
     for args in (["accuracy", "--device", "gpu"], ["stability", "--cases", "tsunami"], ["stability", "--jobs", "0"],
-                 ["stability", "--variants", "cfl 9"],
+                 ["stability", "--variants", "cfl 9"], ["stability", "--repeats", "0"],
                  ["accuracy", "--device", "cpu", "--set", "solver.pressure=gauss"],
                  ["stability", "--from-records", str(tmp_path / "none")]) + (
                     () if cuda_available() else (["stability", "--device", "cuda"],)):

@@ -47,6 +47,9 @@ def add_chart_parser(sub, handler=None) -> None:
                            help="a record of benchmarks/peers (other solvers on the same problems) to draw beside ours")
         if name == "stability":
             p.add_argument("--variants", default=None, help="only these variants, by column name (comma-separated)")
+            p.add_argument("--repeats", type=int, default=1, metavar="N",
+                           help="run each cell N times, each repeat with time.cfl and time.dt_max 1 %% smaller "
+                                "again; a cell is stable only where all N are (a chaotic flow's verdict is a draw)")
         p.add_argument("--only", default=None, help="only runs whose id contains one of these (comma-separated)")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                        help="a case value for every run, after the matrix's own (e.g. time.end=1.0)")
@@ -129,7 +132,9 @@ def run_chart(args) -> int:
             if len(devices) != 1:
                 raise CaseError(f"--device = {args.device}: the stability map runs on one device")
             variants = _names(args.variants, [v[0] for v in stability.VARIANTS], "variants")
-            specs, layout = stability.matrix(quick, devices[0], cases, variants, args.overrides)
+            if args.repeats < 1:
+                raise CaseError(f"--repeats = {args.repeats}: must be at least 1")
+            specs, layout = stability.matrix(quick, devices[0], cases, variants, args.overrides, args.repeats)
         if args.only:
             keys = [k.strip() for k in args.only.split(",") if k.strip()]
             specs = [s for s in specs if any(k in s.id for k in keys)]

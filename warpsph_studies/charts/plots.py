@@ -127,7 +127,7 @@ def stability_map(records: list[dict], layout: dict, path: str, title: str = "")
                 cat, text = "= default", "= default"
             else:
                 rec = by_id.get(ref)
-                cat, why = stability.outcome(rec)
+                cat, why = stability.cell_outcome(by_id, ref)
                 text = cat + ("\n" + why.replace(", ", "\n").replace(" at t = ", "\nat t = ") if why else "")
                 m = (rec or {}).get("metrics") or {}
                 if m and cat in ("stable", "failed"):

@@ -94,9 +94,55 @@ def snapshot_every(n_outputs: int, n_snapshots: int = N_SNAPSHOTS) -> int:
     return k
 
 
-def matrix(quick: bool, device: str, cases=None, variants=None, extra=()) -> tuple[list[Spec], dict]:
+REPEAT_STEP = 0.01  # each repeat of a cell takes time.cfl and time.dt_max this much smaller again
+
+
+def repeat_overrides(path: str, overrides: list[str], k: int) -> list[str]:
+    """The --set items of a cell's repeat k (k >= 1): its own time.cfl and time.dt_max, each made
+    k * REPEAT_STEP smaller. A step 1 % shorter changes nothing a user would call the physics, but a
+    chaotic flow (a slosh near resonance) then takes another path: a verdict that one run gives and
+    its repeats do not is the flow's draw, not the setting's (docs/volume.md: the quick sloshing row
+    put back 27 particles with the defaults and 159-181 with dt_max 1 % off)."""
+    case = load_case(path, overrides)
+    f = 1.0 - k * REPEAT_STEP
+    return [f"time.cfl={case.time.cfl * f:.9g}", f"time.dt_max={case.time.dt_max * f:.9g}"]
+
+
+def cell_records(by_id: dict, ref: str) -> list:
+    """A cell's records: its run's (None when missing) and its repeats' that exist (``ref/r1``, ...)."""
+    out, k = [by_id.get(ref)], 1
+    while f"{ref}/r{k}" in by_id:
+        out.append(by_id[f"{ref}/r{k}"])
+        k += 1
+    return out
+
+
+RANK = {"stable": 0, "degraded": 1, "failed": 2, "error": 3}
+
+
+def cell_outcome(by_id: dict, ref: str) -> tuple[str, str]:
+    """(category, why) of a map cell: outcome() of its run alone, or over the run and its repeats the
+    worst of them, saying in how many it came ("degraded in 2 of 3: backstop ..."); a cell is stable
+    only where every repeat is."""
+    recs = cell_records(by_id, ref)
+    if len(recs) == 1:
+        return outcome(recs[0])
+    res = [outcome(r) for r in recs]
+    ran = [c for c in res if c[0] != "not run"]
+    if not ran:
+        return "not run", ""
+    cat, why = max(ran, key=lambda c: RANK.get(c[0], 4))
+    n = sum(1 for c in ran if c[0] == cat)
+    text = f"{n} of {len(ran)}" if cat == "stable" else f"in {n} of {len(ran)}" + (f": {why}" if why else "")
+    return cat, text
+
+
+def matrix(quick: bool, device: str, cases=None, variants=None, extra=(), repeats: int = 1
+           ) -> tuple[list[Spec], dict]:
     """The runs of the map, and the map's layout {case: {column: spec id or "= default"}}. ``extra``:
-    --set items applied to every run after the map's own (e.g. a smaller spacing)."""
+    --set items applied to every run after the map's own (e.g. a smaller spacing). ``repeats`` > 1:
+    each cell also runs repeats - 1 times with a step a little shorter (repeat_overrides; ids
+    ``<cell>/r1``, ...), and its verdict is over all of them (cell_outcome)."""
     specs, layout = [], {}
     for name, c in CASES.items():
         if cases and name not in cases:
@@ -118,10 +164,13 @@ def matrix(quick: bool, device: str, cases=None, variants=None, extra=()) -> tup
             area = sum((b.max[0] - b.min[0]) * (b.max[1] - b.min[1]) for b in case.fluid)
             cost = case.time.end / case.time.dt_max * area / case.particles.spacing**2
             overrides = c["quick" if quick else "full"] + over + list(extra) + outputs
-            specs.append(Spec(sid, "stability", name, path, overrides,
-                              {"case": name, "variant": col, "spacing": case.particles.spacing,
-                               "end": case.time.end, "quick": quick},
-                              device, cost, case.time.end))
+            labels = {"case": name, "variant": col, "spacing": case.particles.spacing, "end": case.time.end,
+                      "quick": quick}
+            specs.append(Spec(sid, "stability", name, path, overrides, labels, device, cost, case.time.end))
+            for k in range(1, repeats):
+                specs.append(Spec(f"{sid}/r{k}", "stability", name, path,
+                                  overrides + repeat_overrides(path, overrides, k), {**labels, "repeat": k},
+                                  device, cost / (1.0 - k * REPEAT_STEP), case.time.end))
             layout[name][col] = sid
     return specs, layout
 

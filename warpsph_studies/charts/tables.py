@@ -149,16 +149,20 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
             elif ref == "= default":
                 row.append("= default")
             else:
-                cat, why = stability.outcome(by_id.get(ref))
+                cat, why = stability.cell_outcome(by_id, ref)
                 row.append(f"**{cat}**" + (f": {why}" if why else ""))
         out.append(f"| {case} | " + " | ".join(row) + " |")
     out += ["", "## Every run", "",
             "| case | variant | outcome | t reached [s] | steps | max speed [m/s] | noise end (max) | clustering end "
             "(max) | voids end (max) | beyond a wall end (max) | steps into a wall | wall contacts | diagnosis |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for case, cells in layout.items():
+    def runs_of(cells):  # each cell's run, then its repeats
         for col, ref in cells.items():
-            r = by_id.get(ref)
+            for k, r in enumerate(stability.cell_records(by_id, ref) if ref in by_id else []):
+                yield (f"{col} (repeat {k})" if k else col), r
+
+    for case, cells in layout.items():
+        for col, r in runs_of(cells):
             if r is None:
                 continue
             m = r.get("metrics") or {}
@@ -172,9 +176,9 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
                 f"{_f(r.get('wall_escapes'), '{}')} | {_f(r.get('wall_contacts'), '{}')} | {diag} |")
     out += ["", "## Repeat a run", ""]
     for case, cells in layout.items():
-        for col, ref in cells.items():
-            if ref in by_id:
-                out.append(f"- {case}, {col}: `{by_id[ref]['repeat']}`")
+        for col, r in runs_of(cells):
+            if r is not None:
+                out.append(f"- {case}, {col}: `{r['repeat']}`")
     return "\n".join(out) + "\n"
 
 
