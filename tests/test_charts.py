@@ -151,17 +151,17 @@ def test_guards_read_from_diagnoses_and_outcomes():
 
 
 def test_repeats_of_a_cell_and_their_verdict():
-    """--repeats: each repeat's step 1 % shorter again than the last (its own cfl and dt_max, whatever
-    the variant set), ids <cell>/r<k>; a cell is stable only where every repeat is, and says in how
-    many repeats its worst outcome came."""
+    """--repeats: each repeat's gravity 1e-4 stronger again than the last (the cell's own gravity),
+    ids <cell>/r<k>; a cell is stable only where every repeat is, and says in how many repeats its
+    worst outcome came."""
     specs, layout = stability.matrix(True, "cpu", ["sloshing"], ["default", "cfl 0.2"], repeats=3)
     ids = [s.id for s in specs]
     cell = layout["sloshing"]["cfl 0.2"]
     assert ids.count(cell) == 1 and f"{cell}/r1" in ids and f"{cell}/r2" in ids and len(ids) == 6
     by = {s.id: s for s in specs}
-    assert by[f"{cell}/r2"].overrides[-2:] == ["time.cfl=0.196", "time.dt_max=0.00098"]
-    default = layout["sloshing"]["default"]
-    assert by[f"{default}/r1"].overrides[-2:] == ["time.cfl=0.99", "time.dt_max=0.00099"]  # the case's cfl 1
+    assert "time.cfl=0.2" in by[f"{cell}/r2"].overrides
+    assert by[f"{cell}/r2"].overrides[-1] == "fluid_properties.gravity=[0, -9.811962]"
+    assert by[f"{cell}/r1"].overrides[-1] == "fluid_properties.gravity=[0, -9.810981]"
     ok = {"status": "completed", "exit_code": 0, "wall_contacts": 0, "steps": 100, "particles": {"fluid": 1000},
           "metrics": {"outside_max": 0, "speed": 0.5, "max_speed": 1.0, "clustering": 0.0, "voids": 0.0,
                       "pressure_noise": 0.01}}

@@ -48,8 +48,8 @@ def add_chart_parser(sub, handler=None) -> None:
         if name == "stability":
             p.add_argument("--variants", default=None, help="only these variants, by column name (comma-separated)")
             p.add_argument("--repeats", type=int, default=1, metavar="N",
-                           help="run each cell N times, each repeat with time.cfl and time.dt_max 1 %% smaller "
-                                "again; a cell is stable only where all N are (a chaotic flow's verdict is a draw)")
+                           help="run each cell N times, each repeat with gravity 1e-4 stronger again; a cell is "
+                                "stable only where all N are (a chaotic flow's verdict can be a draw)")
         p.add_argument("--only", default=None, help="only runs whose id contains one of these (comma-separated)")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                        help="a case value for every run, after the matrix's own (e.g. time.end=1.0)")

@@ -94,18 +94,19 @@ def snapshot_every(n_outputs: int, n_snapshots: int = N_SNAPSHOTS) -> int:
     return k
 
 
-REPEAT_STEP = 0.01  # each repeat of a cell takes time.cfl and time.dt_max this much smaller again
+REPEAT_STEP = 1e-4  # each repeat of a cell takes gravity this much stronger again (relative)
 
 
 def repeat_overrides(path: str, overrides: list[str], k: int) -> list[str]:
-    """The --set items of a cell's repeat k (k >= 1): its own time.cfl and time.dt_max, each made
-    k * REPEAT_STEP smaller. A step 1 % shorter changes nothing a user would call the physics, but a
-    chaotic flow (a slosh near resonance) then takes another path: a verdict that one run gives and
-    its repeats do not is the flow's draw, not the setting's (docs/volume.md: the quick sloshing row
-    put back 27 particles with the defaults and 159-181 with dt_max 1 % off)."""
-    case = load_case(path, overrides)
-    f = 1.0 - k * REPEAT_STEP
-    return [f"time.cfl={case.time.cfl * f:.9g}", f"time.dt_max={case.time.dt_max * f:.9g}"]
+    """The --set item of a cell's repeat k (k >= 1): its own gravity made k * REPEAT_STEP stronger (1
+    mm/s^2 a repeat). That changes nothing a user would call the physics, but a chaotic flow (a slosh
+    near resonance) then takes another path: a verdict that one run gives and its repeats do not is
+    the flow's draw, not the setting's (docs/volume.md: the quick sloshing row put back 27 particles
+    with the defaults and 159-181 with dt_max 1 % off). (A step 1 % shorter is no perturbation where
+    the steps land on the output times: the dam break's repeats then ran the same steps.)"""
+    gx, gy = load_case(path, overrides).fluid_properties.gravity
+    f = 1.0 + k * REPEAT_STEP
+    return [f"fluid_properties.gravity=[{gx * f:.9g}, {gy * f:.9g}]"]
 
 
 def cell_records(by_id: dict, ref: str) -> list:
@@ -141,7 +142,7 @@ def matrix(quick: bool, device: str, cases=None, variants=None, extra=(), repeat
            ) -> tuple[list[Spec], dict]:
     """The runs of the map, and the map's layout {case: {column: spec id or "= default"}}. ``extra``:
     --set items applied to every run after the map's own (e.g. a smaller spacing). ``repeats`` > 1:
-    each cell also runs repeats - 1 times with a step a little shorter (repeat_overrides; ids
+    each cell also runs repeats - 1 times with gravity a little stronger (repeat_overrides; ids
     ``<cell>/r1``, ...), and its verdict is over all of them (cell_outcome)."""
     specs, layout = [], {}
     for name, c in CASES.items():
@@ -170,7 +171,7 @@ def matrix(quick: bool, device: str, cases=None, variants=None, extra=(), repeat
             for k in range(1, repeats):
                 specs.append(Spec(f"{sid}/r{k}", "stability", name, path,
                                   overrides + repeat_overrides(path, overrides, k), {**labels, "repeat": k},
-                                  device, cost / (1.0 - k * REPEAT_STEP), case.time.end))
+                                  device, cost, case.time.end))
             layout[name][col] = sid
     return specs, layout
 
