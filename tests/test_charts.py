@@ -252,7 +252,12 @@ def test_accuracy_chart_quick(tmp_path):
 
 # ----------------------------------------------------------------- the defaults in the stressing cases
 # sloshing as in the quick map: 30 mm, 5 periods
-SIZES = {"sloshing": ["particles.spacing=0.03", "time.end=7.02"],  # 5 periods, to an output time
+# The sloshing row is chaotic: with the defaults the map's run puts back 27 particles (stable), its
+# repeats with gravity 1e-4 and 2e-4 stronger 263 and 266 (degraded: 0.078 per 1,000 particle-steps;
+# `warpsph chart stability --quick --variants default --repeats 3`, CPU, 2026-12-21). The test runs
+# repeat 1, the typical outcome, not the lucky draw.
+SIZES = {"sloshing": ["particles.spacing=0.03", "time.end=7.02",  # 5 periods, to an output time
+                      "fluid_properties.gravity=[0, -9.810981]"],
          "still_tank": ["particles.spacing=0.05", "time.end=5.0"]}
 
 
@@ -281,13 +286,16 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
 # Until 2026-12-20 the sloshing defaults' clustering (fluid with a neighbour nearer than dx/2) sat on the
 # map's 1 % line (0.83 to 1 % at 30 mm; round-off decided the verdict) and were held to the guard's 2 %
 # instead. With the walls' wet/dry band (CPU) it is 0.0 %, the backstop 0.008 contacts per 1,000
-# particle-steps (limit 0.01; 27 put back) and the pressure noise 3.9 %: stable.
+# particle-steps (limit 0.01; 27 put back) and the pressure noise 3.9 %: stable; but that one run was
+# a draw (SIZES above), and its repeats are degraded by the backstop.
 
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
 KNOWN: dict = {
     # measured 2026-12-20 (CPU, the map's quick size): it completes, held off the walls by the backstop
     "dam_break": "the wall backstop holds it: 0.51 contacts per 1,000 particle-steps (limit 0.01)",
+    # measured 2026-12-21 (CPU, quick size, three repeats): degraded in 2 of 3 by the backstop
+    "sloshing": "the wall backstop holds it in 2 of 3 repeats: 0.078 contacts per 1,000 particle-steps",
 }
 
 
