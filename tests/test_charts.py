@@ -174,6 +174,8 @@ def test_repeats_of_a_cell_and_their_verdict():
     assert stability.cell_outcome(by_id, "c") == ("failed", "in 1 of 3: max speed at t = 2 s")
     assert stability.cell_outcome({"d": ok}, "d") == ("stable", "")  # no repeats: the run's own verdict
     assert [r is ok for r in stability.cell_records(by_id, "c")] == [True, False, False]
+    assert stability.worst_record(by_id, "c") is by_id["c/r1"]  # the failed one: its measures are drawn
+    assert stability.worst_record({"d": ok}, "d") is ok and stability.worst_record({}, "d") is None
 
 
 def test_bad_chart_input_is_one_line_exit_2(tmp_path):

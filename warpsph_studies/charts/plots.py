@@ -126,7 +126,7 @@ def stability_map(records: list[dict], layout: dict, path: str, title: str = "")
             if ref == "= default":
                 cat, text = "= default", "= default"
             else:
-                rec = by_id.get(ref)
+                rec = stability.worst_record(by_id, ref)  # the run whose outcome the cell shows
                 cat, why = stability.cell_outcome(by_id, ref)
                 text = cat + ("\n" + why.replace(", ", "\n").replace(" at t = ", "\nat t = ") if why else "")
                 m = (rec or {}).get("metrics") or {}

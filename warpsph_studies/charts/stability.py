@@ -121,6 +121,11 @@ def cell_records(by_id: dict, ref: str) -> list:
 RANK = {"stable": 0, "degraded": 1, "failed": 2, "error": 3}
 
 
+def worst_record(by_id: dict, ref: str) -> dict | None:
+    """The record of a cell whose outcome is the cell's (the first such run; a missing run last)."""
+    return max(cell_records(by_id, ref), key=lambda r: RANK.get(outcome(r)[0], -1))
+
+
 def cell_outcome(by_id: dict, ref: str) -> tuple[str, str]:
     """(category, why) of a map cell: outcome() of its run alone, or over the run and its repeats the
     worst of them, saying in how many it came ("degraded in 2 of 3: backstop ..."); a cell is stable
