@@ -347,6 +347,14 @@ def _read_case_dict(path, source: str, seen: tuple = ()) -> dict:
     return _merge(_read_case_dict(base_path, base_path, seen + (os.path.abspath(path),)), data)
 
 
+def apply_overrides(data: dict, overrides: typing.Iterable[str], source: str = "--set") -> dict:
+    """Lay ``KEY=VALUE`` overrides (dotted keys, TOML values) over a case dict in place and return it;
+    an unknown key or a malformed item raises :class:`CaseError` naming it."""
+    for item in overrides:
+        _apply_override(data, item, source)
+    return data
+
+
 def load_case(path, overrides: typing.Iterable[str] = ()) -> Case:
     """Read a TOML case file, apply ``--set KEY=VALUE`` overrides and validate it.
 
@@ -355,9 +363,7 @@ def load_case(path, overrides: typing.Iterable[str] = ()) -> Case:
     replace the base's whole. Relative paths inside (a motion table) resolve from this file.
     """
     source = str(path)
-    data = _read_case_dict(path, source)
-    for item in overrides:
-        _apply_override(data, item, source)
+    data = apply_overrides(_read_case_dict(path, source), overrides, source)
     return case_from_dict(data, source)
 
 
