@@ -58,11 +58,14 @@ def test_child_tables_merge_and_arrays_replace(tmp_path):
 def test_fluctuation_amplitude_of_a_sine_with_spikes():
     t = np.arange(0.0, 20 * PERIOD, PERIOD / 100)
     p = 1500.0 + 800.0 * np.sin(2 * np.pi * t / PERIOD)
-    p[::37] += 5000.0  # single-sample impact spikes: the T/20 running median must take them out
+    p[::37] += 5000.0  # single-sample impact spikes: the T/10 running median must take them out
+    for k in (1, 2):  # and slams three samples long (0.04 s), one a period, as under a plate at the surface
+        p[50 + k::100] += 4000.0 - 1500.0 * k
+    p[50::100] += 4000.0
     fl = fluctuation_amplitude(t, p)
     assert fl["periods"] == 14  # whole periods from 5 T to the last sample, 20 T - T/100
-    # the median of 5 samples at a crest is the sample 2/100 T off it: cos(4 pi / 100) = 0.992
-    assert fl["amplitude"] == pytest.approx(800.0, rel=0.01)
+    # the median of 11 samples at a crest is the 6th highest, the pair 3/100 T off it: cos(6 pi / 100) = 0.982
+    assert fl["amplitude"] == pytest.approx(800.0 * np.cos(0.06 * np.pi), rel=0.005)
     assert fl["spread"] < 10.0
     p[-1] += 5000.0  # a spike on the last sample: the median's window there is shorter, not padded with it
     assert fluctuation_amplitude(t, p)["spread"] < 10.0

@@ -2,8 +2,11 @@
 
 The pressure-fluctuation amplitude at the probe (the paper's measure of a baffle's effect):
 1. the probe's pressure p(t) [Pa] (gauge: 0 at the free surface), sampled every output interval;
-2. low-passed by a centred running median over T/20 (the forcing period T), which keeps the sloshing
-   wave (period T) and removes impact spikes (a sample or two) and particle noise;
+2. low-passed by a centred running median over T/10 (the forcing period T: 11 samples at T/100), which
+   keeps the sloshing wave (period T; a sine's crest reads cos(6 pi / 100) = 0.98 of itself) and removes
+   particle noise and impact spikes of up to 5 samples (0.07 s). T/20 (5 samples) let through the
+   3-sample (0.04 s) slam under a plate tangential to the surface once the level is kept (docs/study.md);
+   on the runs without it the two widths give reductions within 4 points;
 3. in each whole forcing period of the window [window_start, end], half the peak-to-peak swing;
 4. the amplitude is the mean of those, over the periods of the window.
 The reduction of a case is 1 - amplitude(case) / amplitude(no baffle), at the same spacing.
@@ -21,6 +24,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 PERIOD = 1.404  # [s] the paper's forcing period T
+SMOOTHING = PERIOD / 10  # [s] the running median's width (module docstring, step 2)
 PROBE = "p_wall"  # right wall, 0.3 m above the bottom (H/L = 0.5)
 
 # what the paper reports for each case (its section 3 and conclusions)
@@ -71,7 +75,7 @@ def low_pass(t: np.ndarray, p: np.ndarray, width: float) -> np.ndarray:
 def fluctuation_amplitude(t, p, period: float = PERIOD, window_start: float = 5 * PERIOD) -> dict:
     """{amplitude [Pa], spread [Pa] (std over periods), periods} of p over whole periods after
     window_start, as the module docstring defines it."""
-    pf = low_pass(np.asarray(t), np.asarray(p), period / 20)
+    pf = low_pass(np.asarray(t), np.asarray(p), SMOOTHING * period / PERIOD)
     amps = []
     k = 0
     while window_start + (k + 1) * period <= t[-1] + 1e-9:
@@ -154,7 +158,7 @@ def pressure_figures(runs_dir: str, out_dir: str, tags: list[str]) -> list[str]:
                 if s is None or s[1] is None:
                     continue
                 t, p = s
-                ax.plot(t / PERIOD, low_pass(t, p, PERIOD / 20) / 1000.0, style, lw=0.9, label=case)
+                ax.plot(t / PERIOD, low_pass(t, p, SMOOTHING) / 1000.0, style, lw=0.9, label=case)
             ax.set_ylabel("p at the probe [kPa]")
             ax.set_title(f"{title}  ({tag})", fontsize=10)
             ax.grid(alpha=0.3)
