@@ -135,11 +135,26 @@ def test_free_standing_wave_six_periods(wp):
     of the 1.5 % allowed: the backstop's clip within half a spacing of a wall pumps it (narrowed to
     0.25, the wave's energy gains 1.4 % a period with no crutch acting; docs/walls.md). Until the walls'
     wet/dry band it broke up in its fifth period (a = dx/2 put the wall column's top particle at the
-    hard switch)."""
+    hard switch). The clip makes this wave chaotic: with gravity x 1.0001 and x 1.0002 it loses -0.25
+    and +1.8 % a period (2026-12-23), so this bound holds over that spread but not by a margin."""
     r = free_wave(0.01, 0.005, periods=6.0)
     assert not r["stopped"], r["stopped"]
     assert abs(r["decay_per_period"] - r["decay_per_period_viscous"]) < 0.015, r["decay_per_period"]
     assert r["period_fit"] == pytest.approx(r["period_theory"], rel=0.02)
+
+
+@pytest.mark.xfail(strict=True, reason="solver: at dt_max 0.5 ms the wave holds four periods and breaks in the "
+                   "fifth (half-swing 5.1-5.3 mm, then 28.6 mm): the wall clip at dx/2 acts once a step, so "
+                   "its pumping grows as dt falls (docs/walls.md, 2026-12-23)")
+def test_free_standing_wave_half_step(wp):
+    """The six-period wave's first five periods at half the step: a smaller step must not break what
+    the default step runs. Each period's half peak-to-peak swing at the gauge stays within 10 % of
+    the first period's (viscosity takes 2 % over the five)."""
+    r = free_wave(0.01, 0.005, periods=5.0, dt_max=5e-4)
+    assert not r["stopped"], r["stopped"]
+    t, eta, period = np.array(r["t"]), np.array(r["eta"]), r["period_theory"]
+    swings = [0.5 * np.ptp(eta[(t >= k * period) & (t < (k + 1) * period)]) for k in range(5)]
+    assert max(abs(s / swings[0] - 1.0) for s in swings) < 0.10, swings
 
 
 @pytest.mark.xfail(strict=True, reason="solver: the lattice (staircase) start of a/h = 0.05 blows up within two "
