@@ -92,3 +92,32 @@ def test_collisions_keep_momentum_and_stop_closing(wp):
     closing_before, closing_after = v[0, 0] - v[1, 0], vo[0, 0] - vo[1, 0]
     assert closing_after == pytest.approx(-0.2 * closing_before, rel=1e-5)  # restitution 0.2, reversed
     assert vo[:, 1] == pytest.approx(v[:, 1])  # the tangential parts untouched
+
+
+def _first_shift(dt_max: float, model: str):
+    """The shift [m] of the first step of the jittered still tank, shape (n_fluid, 2)."""
+    from warpsph.simulation import Simulation
+
+    case = make_case(particles={"spacing": 0.025}, solver={"shifting_model": model, "max_shift": 1.0},
+                     time={"end": 0.01, "output_interval": 0.01, "dt_max": dt_max})
+    sim = Simulation(case, "cpu")
+    nf, dx = sim.model.n_fluid, sim.model.dx
+    x = sim.state.x.numpy()
+    x[:nf] += np.random.default_rng(1).uniform(-0.25, 0.25, (nf, 2)).astype(np.float32) * dx
+    x[:nf, 1] = np.maximum(x[:nf, 1], 0.3 * dx)
+    sim.state.x.assign(x)
+    sim.solver.prepare(sim.state)
+    sim.advance(dt_max)  # at rest the step is dt_max: one step
+    assert sim.state.step == 1
+    return sim.solver.dr.numpy()[:nf].astype(np.float64)
+
+
+def test_rate_shift_is_the_fickian_per_millisecond(wp):
+    """`shifting_model = "rate"`: at a 1 ms step the Fickian shift itself; at 0.25 ms a quarter of it
+    (the Fickian's shift a step is the same at any dt, so four times as far a second)."""
+    fick = _first_shift(1e-3, "fickian")
+    assert np.abs(fick).max() > 0.01 * 0.025  # the jitter gives a shift to compare
+    np.testing.assert_array_equal(_first_shift(1e-3, "rate"), fick)
+    fick_q = _first_shift(2.5e-4, "fickian")
+    np.testing.assert_allclose(_first_shift(2.5e-4, "rate"), 0.25 * fick_q, rtol=1e-5, atol=1e-9)
+    assert np.abs(fick_q - fick).max() < 0.05 * np.abs(fick).max()  # Fickian: the same shift a step

@@ -65,6 +65,8 @@ def compute_shift(
         d = -params.shift_eps * grad_sum
     elif params.shift_fickian == 2:  # Skillen et al. 2013: A h |u_i| dt, the same shift per distance travelled
         d = -(params.shift_eps * wp.length(pa.v[i]) * step.dt[0]) * grad_sum
+    elif params.shift_fickian == 3:  # the Fickian shift as a rate: A h^2 each millisecond, whatever dt
+        d = -(params.shift_eps * step.dt[0] / 1.0e-3) * grad_sum
     free_surface = row_type[i] != ROW_UNKNOWN
     g = wp.length(grad_sum)
     if (free_surface or near_surface != 0) and g > 1.0e-6 / params.dx:
