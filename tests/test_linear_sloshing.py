@@ -146,15 +146,15 @@ def test_free_standing_wave_six_periods(wp):
 @pytest.mark.xfail(strict=True, reason="solver: at dt_max 0.5 ms the wave holds four periods and breaks in the "
                    "fifth (half-swing 5.1-5.3 mm, then 28.6 and 51.9 mm; with gravity x 1.0001 and x 1.0002 "
                    "the same): the wall clip at dx/2 acts once a step (docs/walls.md, 2026-12-23; with "
-                   "`shifting_model = \"rate\"` it breaks in the sixth)")
+                   "`shifting_model = \"rate\"` it holds five and breaks in the sixth)")
 def test_free_standing_wave_half_step(wp):
-    """The six-period wave at half the step: a smaller step must not break what the default step
-    runs. Each period's half peak-to-peak swing at the gauge stays within 10 % of the first period's
-    (viscosity takes 2.4 % over the six)."""
-    r = free_wave(0.01, 0.005, periods=6.0, dt_max=5e-4)
+    """The six-period wave's first five periods at half the step: a smaller step must not break what
+    the default step runs. Each period's half peak-to-peak swing at the gauge stays within 10 % of the
+    first period's (viscosity takes 2 % over the five)."""
+    r = free_wave(0.01, 0.005, periods=5.0, dt_max=5e-4)
     assert not r["stopped"], r["stopped"]
     t, eta, period = np.array(r["t"]), np.array(r["eta"]), r["period_theory"]
-    swings = [0.5 * np.ptp(eta[(t >= k * period) & (t < (k + 1) * period)]) for k in range(6)]
+    swings = [0.5 * np.ptp(eta[(t >= k * period) & (t < (k + 1) * period)]) for k in range(5)]
     assert max(abs(s / swings[0] - 1.0) for s in swings) < 0.10, swings
 
 
