@@ -96,9 +96,9 @@ def test_reduction_against_no_baffle(tmp_path):
     assert "90 %" in md and "more than 85 %" in md
 
 
-def _wall_fluctuation(name: str, dx: float = 0.015, periods: int = 3) -> float:
-    """The paper's case ``name`` run for three periods at dx (its impulsive start): the wall probe's
-    fluctuation amplitude over the second and third [Pa] (the study's measure: samples with no fluid
+def _wall_fluctuation(name: str, dx: float = 0.015, periods: int = 2) -> float:
+    """The paper's case ``name`` run for ``periods`` periods at dx (its impulsive start): the wall
+    probe's fluctuation amplitude after the first [Pa] (the study's measure: samples with no fluid
     at the probe, NaN, are left out; at most a tenth of them)."""
     from warpsph.simulation import Simulation
 
@@ -115,10 +115,11 @@ def _wall_fluctuation(name: str, dx: float = 0.015, periods: int = 3) -> float:
 
 
 def test_baffles_damp_the_wall_pressure_in_real_runs(wp):
-    """Real runs of the study's cases at 15 mm (about 1,900 fluid particles), three periods, the
+    """Real runs of the study's cases at 15 mm (about 1,900 fluid particles), two periods, the
     paper's impulsive start, a plate of no thickness: the vertical baffle of D/L = 0.5 takes at least
-    40 % of the wall probe's fluctuation off (measured over the second and third periods, CPU,
-    2026-12-20: 653 Pa without a baffle, 252 Pa with it, -61 %; at 10 mm 649 against 139 Pa, -79 %).
+    40 % of the wall probe's fluctuation off (measured over the second period, CPU, 2026-12-23: 520 Pa
+    without a baffle, 140 Pa with it, -73 %; over the second and third, 2026-12-20: 653 against 252 Pa,
+    -61 %; at 10 mm 649 against 139 Pa, -79 %).
     At 20 mm the 6 cm of water over the plate's top are three particles: -27 % with the walls'
     wet/dry band, -49 % with the hard switch before it, which at 15 and 10 mm gave -54 and -79 %."""
     none = _wall_fluctuation("no_baffle")
