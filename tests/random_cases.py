@@ -170,8 +170,9 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
     "unstable": a guard tripped, non-finite values included), the diagnosis, the first reading
     with a dry probe (NaN: no fluid at it, which a violent slosh can leave at a wall; it stops
     nothing, the guards watch the fluid) and the number of dry readings, the fluid particle count,
-    steps, wall contacts (and per 1,000 particle-steps), the time of the last output reached and
-    the wall time [s] (build and kernel loading included).
+    steps, wall contacts (and per 1,000 particle-steps), the time of the last output reached, the
+    largest area and level drifts (read at each output, as the runner does) and the wall time [s]
+    (build and kernel loading included).
     ``progress(sim, values)``, if given, is called at each output time (the command line prints a line)."""
     from warpsph.config import case_from_dict
     from warpsph.simulation import Simulation, Unstable
@@ -186,6 +187,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
             t_out = case.time.end * k / n_out
             sim.advance(t_out)
             values = sim.probe_values()
+            sim.measure_volume(grid_ready=True)  # as the runner does: the area guard reads it
             bad = {name: v for name, v in values.items() if not math.isfinite(v)}
             if bad:
                 dry += len(bad)
@@ -206,6 +208,8 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
         "wall_escapes": int(sim.state.wall_contacts.numpy()[2]),
         "contacts_per_1000": 1000.0 * contacts / max(1, n_fluid * steps),
         "ppe_iterations_mean": float(np.mean(sim.ppe_iterations)) if sim.ppe_iterations else 0.0,
+        "area_drift_max": float(sim.volume_worst["area_drift"]),
+        "level_drift_max": float(sim.volume_worst["level_drift"]),
         "wall_s": time.perf_counter() - t0,
     }
 

@@ -50,11 +50,12 @@ def test_random_case_runs_to_its_end(wp, index):
     what = (f"seed {SEED} index {index} (particles {PARTICLES}, periods {PERIODS:g}): {describe(d)}\n"
             f"{r['status']} at t_reached {r['t_reached']:.4g} of {r['t_end']:.4g} s, {r['steps']} steps, "
             f"{r['n_fluid']} fluid particles; wall contacts {r['wall_contacts']} "
-            f"({r['contacts_per_1000']:.3g} per 1,000 particle-steps); diagnosis: {r['diagnosis'] or '-'}\n"
+            f"({r['contacts_per_1000']:.3g} per 1,000 particle-steps); largest area drift "
+            f"{100 * r['area_drift_max']:+.2f} %; diagnosis: {r['diagnosis'] or '-'}\n"
             f"repeat: python3 tests/random_cases.py {SEED} {index} {PARTICLES[0]} {PARTICLES[1]} {PERIODS:g}")
     print(f"\n[random case] seed {SEED} case {index}: {r['status']}, {r['n_fluid']} fluid, {r['steps']} steps, "
           f"{r['wall_s']:.1f} s wall, wall contacts {r['wall_contacts']} = "
-          f"{r['contacts_per_1000']:.3g} per 1,000 particle-steps")
+          f"{r['contacts_per_1000']:.3g} per 1,000 particle-steps, largest area drift {100 * r['area_drift_max']:+.2f} %")
     assert r["status"] == "completed", what
     assert r["wall_escapes"] == 0, what + f"\n{r['wall_escapes']} steps ended inside a wall (the backstop put them back)"
     assert r["steps"] > 0 and abs(r["t_reached"] - r["t_end"]) < 1e-6 * max(1.0, r["t_end"]), what
