@@ -174,14 +174,3 @@ def test_run_reaches_an_end_between_output_times(wp, tmp_path):
     assert abs(t[-1] - 0.032) < 1e-9 and len(t) == 5
     assert abs(json.loads((tmp_path / "summary.json").read_text())["sim_time"] - 0.032) < 1e-9
 
-
-def test_area_guard_stops_a_run_whose_fluid_drifts(tiny, tmp_path):
-    """guards.max_area_drift: the wet area is read at every output time; a drift beyond the guard stops
-    the run with exit 3 and a diagnosis naming the guard (here a guard of 1e-5 against the tiny dam
-    break's own drift; the default 0.15 lets the same run finish, test_run_writes_outputs)."""
-    out = tmp_path / "out"
-    r = run_cli("run", str(tiny), "--device", "cpu", "--out", str(out), "--quiet", "--set", "guards.max_area_drift=1e-5")
-    assert r.returncode == 3, r.stderr
-    s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "unstable" and "guards.max_area_drift = 1e-05" in s["diagnosis"], s["diagnosis"]
-    assert "Traceback" not in r.stderr

@@ -107,3 +107,25 @@ def test_a_restart_with_the_volume_term_continues_bit_for_bit(wp):
     resumed.restore_state(arrays, scalars)
     resumed.advance(0.2)
     np.testing.assert_array_equal(resumed.state.x.numpy(), ref.state.x.numpy())
+
+
+def test_area_guard_stops_a_fluid_that_grew(wp):
+    """guards.max_area_gain: the fluid stretched by 3 % in height reads +3 % area and trips a guard of
+    2 % (Unstable, naming the guard) at the next reading; squeezed by 3 % (a loss) it trips nothing,
+    and the default (0.15) lets the stretched fluid be."""
+    import pytest
+
+    from warpsph.simulation import Simulation, Unstable
+
+    def scaled(factor, **guards):
+        sim = Simulation(make_case(time={"end": 1.0, "output_interval": 0.5}, guards=guards), "cpu")
+        x = sim.state.x.numpy().copy()
+        nf = sim.model.n_fluid
+        x[:nf, 1] *= factor
+        sim.state.x.assign(x)
+        return sim
+
+    with pytest.raises(Unstable, match="guards.max_area_gain = 0.02"):
+        scaled(1.03, max_area_gain=0.02).measure_volume()
+    assert scaled(0.97, max_area_gain=0.02).measure_volume()["area_drift"] < -0.02
+    assert 0.025 < scaled(1.03).measure_volume()["area_drift"] < 0.035

@@ -248,7 +248,7 @@ class Guards(_Table):
     max_outside_fraction: Annotated[float, Meta(ge=0, description="fraction of fluid allowed outside the tank")] = 0.0
     max_unconverged_steps: Annotated[int, Meta(ge=1, description="stop after this many steps in a row whose pressure solve did not converge")] = 20
     max_collapsed_fraction: Annotated[float, Meta(ge=0, le=1, description="stop when more than this share of the fluid has a neighbour nearer than dx/4 (clustering)")] = 0.02
-    max_area_drift: Annotated[float, Meta(ge=0, description="stop when the fluid's wet area (the progress line's `area`, read at each output time) has drifted more than this share from its start [-]; 0 = off. A fluid that gained or lost a sixth of itself is no longer the case asked for (`solver.volume_relaxation_time` keeps the area); a violent run whose splashes shatter the fluid can stay under the speed guard while its level doubles (`docs/random_cases.md`)")] = 0.15
+    max_area_gain: Annotated[float, Meta(ge=0, description="stop when the fluid's wet area (the progress line's `area`, read at each output time) has grown by more than this share of its start [-]; 0 = off. A fluid that gained a sixth of itself is no longer the case asked for (`solver.volume_relaxation_time` keeps the area). Only a gain: a thin film at a coarse spacing reads less area than its particles hold (a dam break of 48 particles spread over the floor reads -16.5 %), so a loss is no sign of a broken run (`docs/random_cases.md`)")] = 0.15
 
 
 class Motion(_Table):

@@ -193,10 +193,10 @@ class Simulation:
                 if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
                     worst[k] = v[k]
         self.volume_last = v
-        limit = self.case.guards.max_area_drift
-        if worst is not None and limit > 0.0 and np.isfinite(v["area_drift"]) and abs(v["area_drift"]) > limit:
-            self._trip(f"the fluid's wet area drifted {100.0 * v['area_drift']:+.1f} % from its start (level "
-                       f"{100.0 * v['level_drift']:+.1f} %), beyond guards.max_area_drift = {limit:g} "
+        limit = self.case.guards.max_area_gain
+        if worst is not None and limit > 0.0 and np.isfinite(v["area_drift"]) and v["area_drift"] > limit:
+            self._trip(f"the fluid's wet area grew {100.0 * v['area_drift']:+.1f} % from its start (level "
+                       f"{100.0 * v['level_drift']:+.1f} %), beyond guards.max_area_gain = {limit:g} "
                        "(solver.volume_relaxation_time keeps the area)")
         return v
 
