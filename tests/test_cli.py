@@ -173,4 +173,3 @@ def test_run_reaches_an_end_between_output_times(wp, tmp_path):
     t = read_probes(tmp_path / "probes.csv")["t"]
     assert abs(t[-1] - 0.032) < 1e-9 and len(t) == 5
     assert abs(json.loads((tmp_path / "summary.json").read_text())["sim_time"] - 0.032) < 1e-9
-

@@ -4,7 +4,9 @@
 :class:`Unstable` on the first failed guard: non-finite values, a speed above the guard, fluid outside
 the tank, particle clustering (pairs nearer than dx/4, or a neighbour list overflowing). The pressure
 solve's guard (unconverged steps in a row) is ``Simulation._check_pressure_solve``, read from the
-chunk's log. The limits are the case's ``[guards]``.
+chunk's log. ``check_volume(sim, v)`` stops a fluid whose wet area has grown beyond
+``max_area_gain``, at each reading of the volume (``Simulation.measure_volume``, at output times).
+The limits are the case's ``[guards]``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,16 @@ def check(sim) -> dict:
         trip(sim, f"particle clustering: {st['neighbor_overflow']} particles had more than "
                   f"{m.params.max_neighbors} neighbours (particles.max_neighbors)")
     return st
+
+
+def check_volume(sim, v: dict) -> None:
+    """Raises Unstable when v["area_drift"] (volume.VolumeMonitor's reading) is a gain beyond
+    guards.max_area_gain (0: off). Only a gain: a thin film at a coarse spacing reads as a loss."""
+    limit = sim.case.guards.max_area_gain
+    if limit > 0.0 and np.isfinite(v["area_drift"]) and v["area_drift"] > limit:
+        trip(sim, f"the fluid's wet area grew {100.0 * v['area_drift']:+.1f} % from its start (level "
+                  f"{100.0 * v['level_drift']:+.1f} %), beyond guards.max_area_gain = {limit:g} "
+                  "(solver.volume_relaxation_time keeps the area)")
 
 
 def where(sim, what: str) -> str:

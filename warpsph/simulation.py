@@ -193,11 +193,8 @@ class Simulation:
                 if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
                     worst[k] = v[k]
         self.volume_last = v
-        limit = self.case.guards.max_area_gain
-        if worst is not None and limit > 0.0 and np.isfinite(v["area_drift"]) and v["area_drift"] > limit:
-            self._trip(f"the fluid's wet area grew {100.0 * v['area_drift']:+.1f} % from its start (level "
-                       f"{100.0 * v['level_drift']:+.1f} %), beyond guards.max_area_gain = {limit:g} "
-                       "(solver.volume_relaxation_time keeps the area)")
+        if worst is not None:  # not the reference reading of __init__
+            guards.check_volume(self, v)
         return v
 
     def particles(self) -> dict:
