@@ -33,7 +33,7 @@ CHILD = (
     "wp.config.quiet = True; import random_cases as rc; from warpsph.case_file import apply_overrides; "
     "d = apply_overrides(rc.random_case({seed}, {index}, ({n0}, {n1}), {periods}), {sets!r}); "
     "r = rc.run_case(d, {device!r}); "
-    "r['case'] = rc.describe(d); print('RESULT ' + json.dumps(r))"
+    "r['case'] = rc.describe(d); print('RESULT ' + json.dumps(r, default=float))"
 )
 
 

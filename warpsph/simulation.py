@@ -168,10 +168,10 @@ class Simulation:
 
     # -- reading the state (host copies) ------------------------------------------------------
     def probe_values(self) -> dict:
-        """{probe name: value} now (SI units: Pa, m)."""
+        """{probe name: value} now (SI units: Pa, m; Python floats, NaN where a probe is dry)."""
         self.solver.build_grid(self.state)
         offset = (self.tank_offset(), 0.0)
-        return dict(zip(self.probes.names, self.probes.sample(self.state, self.solver, offset)))
+        return {name: float(v) for name, v in zip(self.probes.names, self.probes.sample(self.state, self.solver, offset))}
 
     def _feed_volume_term(self) -> None:
         """The volume term's input (``[solver] volume_relaxation_time``): the area drift now, written to
