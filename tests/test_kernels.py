@@ -75,6 +75,34 @@ def test_gradient_of_linear_field(wp, correction):
         assert err[fs].max() > 0.2  # a truncated support halves the plain gradient at the surface
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.6])
+def test_correction_floor_caps_the_gain_in_a_thin_sheet(wp, floor):
+    """A sheet three rows thick squeezed to half its thickness: the exact correction amplifies the
+    gradient across it 2.2 times; the floor caps that at 1 / floor, and on a lattice (the block of
+    the other tests, surface included) it changes nothing."""
+    from warpsph.simulation import Simulation
+
+    dx = 0.025
+    sim = Simulation(make_case(solver={"correction_floor": floor}, fluid=[{"min": [0.0, 0.2], "max": [0.8, 0.2 + 3 * dx]}]), "cpu")
+    so, s, nf = sim.solver, sim.state, sim.model.n_fluid
+    x = s.x.numpy()
+    yc = 0.2 + 1.5 * dx
+    x[:nf, 1] = yc + 0.5 * (x[:nf, 1] - yc)
+    s.x.assign(x)
+    so.find_neighbors(s)
+    so.compute_geometry(s)
+    inner = s.row_type.numpy()[:nf] == 0
+    assert inner.sum() > 10
+    gains = np.array([np.linalg.eigvalsh(0.5 * (b + b.T)) for b in so.corr.numpy()[:nf][inner]])
+    if floor == 0.0:
+        assert gains[:, 1].max() > 2.0
+    else:
+        assert gains[:, 1].max() <= 1.0 / floor + 1e-4
+    block = Simulation(make_case(solver={"correction_floor": floor}), "cpu")
+    exact = Simulation(make_case(), "cpu")
+    assert np.allclose(block.solver.corr.numpy(), exact.solver.corr.numpy(), atol=1e-6)
+
+
 def test_free_surface_flags_on_block(wp):
     """div r < 1.6 flags the top row of a block of water (the walls support its other sides) and,
     of a free-standing column, its exposed side; never the bulk."""

@@ -124,6 +124,7 @@ class Model:
         prm.shift_eps = s.shifting * {0: 1.0, 1: self.h * self.h, 2: self.h, 3: self.h * self.h}[prm.shift_fickian]
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
+        prm.correction_floor = s.correction_floor
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
         prm.divergence_time = s.divergence_relaxation_time

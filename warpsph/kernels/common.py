@@ -39,6 +39,7 @@ class SPHParams:
     shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 2: -A h |u_i| dt sum_j V_j grad_w_ij (Skillen et al. 2013), 0: the paper's Eq. 13-14, 3: -A h^2 (dt / 1 ms) sum_j V_j grad_w_ij (the Fickian as a rate)
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
+    correction_floor: float  # inner rows: B_i inverts -M_i with its eigenvalues floored at this [-]
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
     divergence_time: float  # [s] > 0: the share a step removes is min(1, dt / divergence_time) instead

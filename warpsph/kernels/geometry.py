@@ -124,6 +124,27 @@ def classify_walls(
         row_type[i] = ROW_KNOWN
 
 
+@wp.func
+def floored_inverse(a: wp.mat22, lam_min: float):
+    """The inverse of the symmetric 2 x 2 ``a`` with its eigenvalues raised to ``lam_min`` at least
+    (so its gain is at most 1 / lam_min in any direction) [-]."""
+    p = a[0, 0]
+    q = 0.5 * (a[0, 1] + a[1, 0])
+    c = a[1, 1]
+    mean = 0.5 * (p + c)
+    disc = wp.sqrt(0.25 * (p - c) * (p - c) + q * q)
+    l1 = mean + disc
+    l2 = mean - disc
+    e1 = wp.vec2(1.0, 0.0)
+    if disc > 1.0e-12:
+        if p >= c:
+            e1 = wp.normalize(wp.vec2(l1 - c, q))
+        else:
+            e1 = wp.normalize(wp.vec2(q, l1 - p))
+    e2 = wp.vec2(-e1[1], e1[0])
+    return wp.outer(e1, e1) / wp.max(l1, lam_min) + wp.outer(e2, e2) / wp.max(l2, lam_min)
+
+
 @wp.kernel
 def compute_correction(
     pa: Particles,
@@ -132,12 +153,21 @@ def compute_correction(
     # outputs
     corr: wp.array(dtype=wp.mat22),
 ):
-    """B_i [-] for all particles (dummies too: their pair terms enter the pressure equation)."""
+    """B_i [-] for all particles (dummies too: their pair terms enter the pressure equation).
+
+    B_i = (-M_i)^-1 restores the gradient's first-order consistency; -M_i is the identity in a full
+    support. On an inner fluid row (pressure solved) its eigenvalues are floored at
+    ``params.correction_floor`` first: in a sheet two or three particles thick -M_i is nearly singular
+    across the sheet (eigenvalues down to 0.3) and the exact inverse triples the pressure's push
+    across it, which threw particles out of such sheets (docs/random_cases.md). A lattice's inner rows
+    have eigenvalues of 0.9 and more, its top row (free surface: not floored) 0.49."""
     i = wp.tid()
     b = wp.identity(n=2, dtype=float)
     if params.kernel_correction != 0:
         m = moment_matrix(i, pa, nl, 1, params)
+        if params.correction_floor > 0.0 and i < params.n_fluid and pa.row_type[i] == ROW_UNKNOWN:
+            b = floored_inverse(-m, params.correction_floor)
         # a near-singular M (a few scattered neighbours) keeps the plain gradient
-        if wp.abs(wp.determinant(m)) > 0.05:
+        elif wp.abs(wp.determinant(m)) > 0.05:
             b = -wp.inverse(m)
     corr[i] = b
