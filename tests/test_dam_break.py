@@ -7,12 +7,14 @@ front that converges: cfl 0.1 against 0.4 within 3 % over K&O's points with T in
 (and a/40 against a/80 within 2 %, measured in docs/time_step.md, too long for the suite).
 
 Known failure (strict xfail, so that a fix shows up): it does not converge in dt. Measured at a/40
-(the test's size, CPU, 2026-12-20, `python -m benchmarks.front_convergence`), the front probe
+(the test's size, CPU, 2026-12-24, `python -m benchmarks.front_convergence`), the front probe
 (`min_neighbors = 2`: the water's edge, spray shed ahead of it not read) at K&O's T = 1.15, 1.54,
-1.94, 2.32: 1.646, 2.026, 2.479, 2.990 a at cfl 0.4 and 1.650, 2.034, 2.629, 3.271 a at cfl 0.1
-(+0.2, +0.4, +6.1, +9.4 %); the largest x of any particle (`min_neighbors = 0`) +19.5 % at T = 2.32.
+1.94, 2.32: 1.646, 2.026, 2.479, 2.990 a at cfl 0.4 and 1.650, 2.034, 2.609, 3.176 a at cfl 0.1
+(+0.2, +0.4, +5.2, +6.2 %); the largest x of any particle (`min_neighbors = 0`) +6.6 %.
 A connected sheet, not only spray, runs ahead at the small step. (At a/20 the water's edge agrees
-to 2.8 %: the coarse size hides it, so the test runs at a/40, about 80 s.)
+to 2.8 %: the coarse size hides it, so the test runs at a/40, about 80 s.) Two options pass it and
+are not defaults (docs/time_step.md says why): `shifting_model = "rate"` (1.5 %) and
+`correction_floor = 0.6` (2.8 %).
 """
 
 import os
@@ -46,7 +48,7 @@ def _front(cfl: float, t_end: float):
 
 
 @pytest.mark.xfail(strict=True, reason="the water's edge moves ahead as dt falls (a/40: T = 2.32 at 2.99 a, "
-                   "cfl 0.4; 3.27 a, cfl 0.1): docs/time_step.md")
+                   "cfl 0.4; 3.18 a, cfl 0.1): docs/time_step.md")
 def test_front_converges_as_the_time_step_falls(wp):
     ref = _ko()
     sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)
