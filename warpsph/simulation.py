@@ -58,8 +58,8 @@ class Simulation:
             self._set_tank(0.0)
         self.solver.prepare(self.state)
         self.volume = VolumeMonitor(self.model, self.solver)
-        self.volume_last = self.measure_volume()  # the reference: t = 0
         self.volume_worst = {"area_drift": 0.0, "kernel_sum_drift": 0.0, "level_drift": 0.0}
+        self.volume_last = self.measure_volume(reference=True)  # t = 0: the drifts' zero
         m = self.model
         self.max_speed_guard = effective_max_speed(case)
         self.g_mag = math.hypot(*m.gravity)
@@ -180,21 +180,22 @@ class Simulation:
             e = self.measure_volume()["area_drift"]
             self.solver.volume_error.assign(np.array([e if np.isfinite(e) else 0.0], dtype=np.float32))
 
-    def measure_volume(self, grid_ready: bool = False) -> dict:
+    def measure_volume(self, grid_ready: bool = False, reference: bool = False) -> dict:
         """The fluid's area and mean-level drift now ([-], volume.VolumeMonitor; a host read), and the
-        largest |drift| so far in ``volume_worst``. grid_ready: the hash grid already holds the current
-        positions (right after probe_values), so it is not built again."""
+        largest |drift| so far in ``volume_worst``; the area guard reads it. grid_ready: the hash grid
+        already holds the current positions (right after probe_values), so it is not built again;
+        reference: the reading at t = 0 that the drifts are measured from (no guard, no worst)."""
         if not grid_ready:
             self.solver.build_grid(self.state)
         v = self.volume.measure(self.state, self.tank_offset())
-        worst = getattr(self, "volume_worst", None)
-        if worst is not None:
-            for k in worst:
-                if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
-                    worst[k] = v[k]
         self.volume_last = v
-        if worst is not None:  # not the reference reading of __init__
-            guards.check_volume(self, v)
+        if reference:
+            return v
+        worst = self.volume_worst
+        for k in worst:
+            if np.isfinite(v[k]) and abs(v[k]) > abs(worst[k]):
+                worst[k] = v[k]
+        guards.check_volume(self, v)
         return v
 
     def particles(self) -> dict:
