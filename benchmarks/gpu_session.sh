@@ -26,6 +26,7 @@
 # (rewrite it here with `python -m benchmarks.cuda_check --write-reference FILE` when the kernels change).
 # `random` (RANDOM_S, default 500 s): RANDOM_COUNT random cases of tests/random_cases.py, the defaults untouched
 # (benchmarks/random_batch.py), one record line each in random_batch.jsonl.
+# `cases` (CASES_S, default 450 s): CASES_LIST random cases of seed CASES_SEED side by side, CASES_SET laid over each.
 # `front` (FRONT_S, default 300 s): the dam-break front at a/40, a/80, a/160 and cfl 0.4, 0.2, 0.1.
 # `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
 # rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
@@ -107,6 +108,15 @@ elif [ "$mode" = random ]; then
   (cd "$R/.devnew" && timeout "${RANDOM_S:-500}" python3 -m benchmarks.random_batch --device "$DEV" --count "${RANDOM_COUNT:-50}" \
      --jobs "${RANDOM_JOBS:-1}" --out "$O/random_batch.jsonl" ${RANDOM_SET:-}) > "$O/random_log.txt" 2>&1
   echo "rc=$?" >> "$O/random_log.txt"
+elif [ "$mode" = cases ]; then
+  # chosen random cases side by side (CASES_LIST, default "8 9 17 20" of CASES_SEED 11; CASES_SET e.g.
+  # "--set solver.correction_floor=0.6"; CASES_S, default 450 s), one record file each: cases_<i>.jsonl
+  for i in ${CASES_LIST:-8 9 17 20}; do
+    (cd "$R/.devnew" && timeout "${CASES_S:-450}" python3 -m benchmarks.random_batch --device "$DEV" --seed "${CASES_SEED:-11}" \
+       --first "$i" --count 1 --particles 8000 40000 --periods 5 --timeout "$(( ${CASES_S:-450} - 10 ))" \
+       --out "$O/cases_$i.jsonl" ${CASES_SET:-}) > "$O/cases_${i}_log.txt" 2>&1 &
+  done
+  wait
 elif [ "$mode" = front ]; then
   # the dam-break front against dt and dx (benchmarks/front_convergence.py): a/40, a/80, a/160 at cfl 0.4, 0.2, 0.1
   (cd "$R/.devnew" && timeout "${FRONT_S:-300}" python3 -m benchmarks.front_convergence --device "$DEV" \
