@@ -192,8 +192,7 @@ def run_case(d: dict, device: str = "cpu", progress=None) -> dict:
             if bad:
                 dry += len(bad)
                 if nan_probe is None:
-                    nan_probe = {"t": float(sim.state.t), "step": int(sim.state.step),
-                                 **{name: float(v) for name, v in values.items()}}
+                    nan_probe = {"t": float(sim.state.t), "step": int(sim.state.step), **values}
             t_reached = sim.state.t
             if progress is not None:
                 progress(sim, values)
