@@ -377,3 +377,45 @@ def test_wall_term_slows_only_an_approach_within_its_reach(wp):
     assert on[i] - off[i] == pytest.approx(expect, rel=1e-3)
     assert on[k] == off[k]
     assert np.array_equal(np.delete(on, i), np.delete(off, i))
+
+
+def test_sight_past_a_thin_plates_free_end_has_no_switch(wp):
+    """A particle moving past a thin plate's free end sees a neighbour across the end and the plate's
+    own particle at the same place (its side's, standing in for what the plate hides) with shares
+    that add to 1 and change smoothly: no step of 1 um changes either by more than a slope of one
+    band (a spacing) allows. (A hard sight line flips a whole pair: measured, the two particles
+    flanking the end of a horizontal plate then jump towards it in still water.)"""
+    from warpsph.builder import build_particles
+    from warpsph.kernels.neighbors import ThinPlate, sight_share
+    from warpsph.model import Model
+
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+                     baffles=[{"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": 0.0}])
+    model = Model(case, build_particles(case), "cpu")
+    dx = model.dx
+    (plate,) = model.thin_plates
+    assert plate.rect[0] == pytest.approx(0.6) and plate.rect[1] == plate.rect[3] == pytest.approx(0.1)
+
+    @wp.kernel
+    def shares(q_i: wp.array(dtype=wp.vec2), q_j: wp.vec2, tag_j: int, plates: wp.array(dtype=ThinPlate),
+               out: wp.array(dtype=float)):
+        k = wp.tid()
+        out[k] = sight_share(q_i[k], 0, q_j, tag_j, plates)
+
+    # i above the plate, half a spacing in from its end, moving along the line through the end and
+    # its lattice partner below it and half a spacing past the end (the pair the lattice sets on it)
+    q_j = wp.vec2(0.6 - 0.5 * dx, 0.1 - 0.5 * dx)
+    step = 1.0e-6
+    s = np.arange(-2.4 * dx, 1.2 * dx, step)  # the crossing point moves half as far: over the band past the end
+    pos = np.stack([0.6 + 0.5 * dx + s, np.full_like(s, 0.1 + 0.5 * dx)], axis=1).astype(np.float32)
+    q_i = wp.array(pos, dtype=wp.vec2, device="cpu")
+    seen = {}
+    for name, tag in (("fluid", 0), ("plate", 1 + 2 * 0 + 1)):  # the plate's side-1 particle at j's place
+        out = wp.zeros(len(s), dtype=float, device="cpu")
+        wp.launch(shares, dim=len(s), inputs=[q_i, q_j, tag, model.thin_plate_array], outputs=[out], device="cpu")
+        seen[name] = out.numpy()
+    total = seen["fluid"] + seen["plate"]
+    assert np.abs(total - 1.0).max() < 1e-3, np.abs(total - 1.0).max()
+    assert seen["fluid"].min() < 0.05 and seen["fluid"].max() > 0.95  # the whole range is crossed
+    slope = np.abs(np.diff(seen["fluid"])).max() / step  # [1/m]
+    assert slope < 3.0 / dx, (slope, 1 / dx)  # a smoothstep over one spacing of depth: about 1.5 / band

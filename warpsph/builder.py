@@ -91,11 +91,14 @@ class ThinPlate:
     (into the tank wall it stands on; past a free end: the shadow the end casts): ``virtual[s]``. A
     particle sees them where the plate stands between them; sight lines between ordinary particles
     may not cross ``block`` (the plate, reaching into the wall it stands on the same way):
-    kernels.neighbors.in_sight. Rectangles (x0, y0, x1, y1) [m], tank frame.
+    kernels.neighbors.sight_share. Rectangles (x0, y0, x1, y1) [m], tank frame.
 
     baffle: its index in [[baffles]]; rect: the plate (snapped; x0 == x1 or y0 == y1 for zero
     thickness); axis: 0 if thin along x (a vertical plate), 1 along y; mid: the plate's mid-line on
-    that axis [m]: a particle below it is on side 0, at or above it on side 1."""
+    that axis [m]: a particle below it is on side 0, at or above it on side 1; band [m]: one
+    spacing, the width past a free end over which a sight line goes from blocked to clear
+    (kernels.neighbors.cover: measured, a hard switch there let two particles flanking the end
+    jump towards it in still water)."""
 
     baffle: int
     rect: tuple
@@ -103,6 +106,7 @@ class ThinPlate:
     mid: float
     virtual: tuple
     block: tuple
+    band: float
 
 
 def thin_plates(case) -> list[ThinPlate]:
@@ -136,7 +140,7 @@ def thin_plates(case) -> list[ThinPlate]:
             blk[k0] -= reach
         if blk[k1] >= (H if axis == 0 else L) - 1e-9 * dx:
             blk[k1] += reach
-        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk)))
+        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk), dx))
     return out
 
 

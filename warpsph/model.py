@@ -154,11 +154,15 @@ class Model:
         # CG's preconditioner, resolved once: "auto" by the fluid's size and the device (schema.resolve_preconditioner)
         self.preconditioner = resolve_preconditioner(case.solver.preconditioner, self.n_fluid, self.device.is_cuda)
 
-    def neighbor_list(self, index, count) -> NeighborList:
+    def neighbor_list(self, index, count, sight=None) -> NeighborList:
         """The NeighborList around index (n * max_neighbors,) and count (n,), int32, in this model's
-        layout (row, slot and PPE-weight strides: ``neighbor_strides``)."""
+        layout (row, slot and PPE-weight strides: ``neighbor_strides``); sight: the pairs' shares of
+        sight past thin plates, float (n * max_neighbors,), or None (a tank without them: a
+        one-element array, never read)."""
         nl = NeighborList()
         nl.index, nl.count = index, count
+        nl.sighted = 0 if sight is None else 1
+        nl.sight = sight if sight is not None else wp.zeros(1, dtype=float, device=self.device)
         nl.row_stride, nl.slot_stride, nl.weight_slot_stride = self.neighbor_strides
         return nl
 
@@ -210,4 +214,5 @@ def _thin_plate(t) -> ThinPlate:
     d = ThinPlate()
     d.axis, d.mid, d.rect = t.axis, t.mid, wp.vec4(*t.rect)
     d.block = wp.vec4(*t.block)
+    d.band = t.band
     return d

@@ -7,7 +7,7 @@ wall particle (Eq. 18); walls above the surface count as air (p = 0).
 
 import warp as wp
 
-from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs, kernel_w, neighbor
+from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs, kernel_w, neighbor, sight_of
 
 wp.set_module_options({"enable_backward": False})
 
@@ -50,7 +50,7 @@ def extrapolate_wall_pressure(
             x_ij = x_i - x[j]
             r_ij = wp.length(x_ij)
             if r_ij < params.h:
-                w = kernel_w(r_ij, params.h, params.w0)
+                w = sight_of(nl, i, k) * kernel_w(r_ij, params.h, params.w0)
                 num += w * (p[j] + params.rho * wp.dot(f, x_ij))
                 den += w
     value = float(0.0)
@@ -112,7 +112,7 @@ def wall_intermediate_velocity(
         if pa.kind[j] == FLUID:
             r = wp.length(x[i] - x[j])
             if r < params.h:
-                w = kernel_w(r, params.h, params.w0)
+                w = sight_of(nl, i, q) * kernel_w(r, params.h, params.w0)
                 num += w * v_star[j]
                 den += w
     v_t = v[i] + dt[0] * wall_force[0]

@@ -70,6 +70,8 @@ class NeighborList:
     row_stride: int  # slot (i, k) lives at i * row_stride + k * slot_stride in index
     slot_stride: int
     weight_slot_stride: int  # ... and at i * row_stride + k * weight_slot_stride in the PPE weights
+    sight: wp.array(dtype=float)  # the pair's share of sight past thin plates [-], as index (sighted)
+    sighted: int  # 1: sight holds the shares (a tank with thin plates); 0: every pair sees all
 
 
 @wp.struct
@@ -174,6 +176,21 @@ def is_air(j: int, pa: Particles, params: SPHParams):
     if pa.kind[j] == FLUID:
         return False
     return pa.row_type[row_of(j, pa.dummy_wall, params)] == ROW_KNOWN
+
+
+@wp.func
+def sight_of(nl: NeighborList, i: int, k: int):
+    """The share of sight of slot (i, k) past thin plates [-] (1 in a tank without them)."""
+    if nl.sighted == 0:
+        return 1.0
+    return nl.sight[neighbor_slot(nl, i, k)]
+
+
+@wp.func
+def pair_share(nl: NeighborList, i: int, k: int, j: int, pa: Particles, params: SPHParams):
+    """The share of neighbour j's (slot (i, k)) volume that particle i sees [-]: its wetness (share)
+    times the pair's sight past thin plates (sight_of)."""
+    return share(j, pa, params) * sight_of(nl, i, k)
 
 
 @wp.func

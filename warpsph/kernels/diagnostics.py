@@ -91,7 +91,8 @@ def sum_inner_kernel_sums(
         s_j = share(j, pa, params)  # a wall in the wet/dry band with its share
         if s_j <= 0.0:
             continue
-        if not sees(sight, q_i, j, x[j]):
+        s_j *= sees(sight, q_i, j, x[j])
+        if s_j <= 0.0:
             continue
         r_ij = wp.length(x_i - x[j])
         if r_ij < params.h:

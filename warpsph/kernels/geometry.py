@@ -13,7 +13,7 @@ Between the two, over ``[solver] wall_wet_band`` spacings, the fluid sees a shar
 import warp as wp
 
 from .common import FLUID, ROW_KNOWN, ROW_UNKNOWN, ROW_ZERO, NeighborList, Particles, SPHParams, StepInputs
-from .common import kernel_grad_w, neighbor, share
+from .common import kernel_grad_w, neighbor, pair_share, sight_of
 
 wp.set_module_options({"enable_backward": False})
 
@@ -25,9 +25,9 @@ def moment_matrix(i: int, pa: Particles, nl: NeighborList, skip_air: int, params
     m = wp.mat22(0.0, 0.0, 0.0, 0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
-        s_j = float(1.0)
+        s_j = sight_of(nl, i, k)
         if skip_air != 0:
-            s_j = share(j, pa, params)
+            s_j = pair_share(nl, i, k, j, pa, params)
             if s_j <= 0.0:
                 continue
         x_ij = x_i - pa.x[j]
@@ -63,7 +63,7 @@ def detect_free_surface(
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            g = params.vol * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
+            g = (sight_of(nl, i, k) * params.vol) * kernel_grad_w(x_ij, r_ij, params.h, params.w0)
             div -= wp.dot(x_ij, g)
             grad_c += g
     div_r[i] = div

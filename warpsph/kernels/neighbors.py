@@ -56,71 +56,101 @@ class ThinPlate:
     """One thin plate (builder.ThinPlate) on the device: axis 0 (thin along x) or 1, mid [m] its
     mid-line on that axis (a particle below it is on side 0); rect: the plate (x0, y0, x1, y1) [m]
     in the tank frame; block: the plate reaching on into the tank wall it stands on, as deep as
-    the dummies go: what sight lines may not cross."""
+    the dummies go: what sight lines may not cross; band [m]: the width over which a sight line
+    passing a free end goes from blocked to clear (cover)."""
 
     axis: int
     mid: float
     rect: wp.vec4
     block: wp.vec4
+    band: float
 
 
 @wp.func
-def crosses(a: wp.vec2, b: wp.vec2, r: wp.vec4):
-    """Whether the segment a-b [m] meets the rectangle r = (x0, y0, x1, y1) (which may have no width)
-    past its start."""
+def cover(a: wp.vec2, b: wp.vec2, pl: ThinPlate):
+    """How much of the sight line a-b [m] (tank frame) the plate covers [-]: 1 where it meets the
+    block, 0 where it passes more than band clear of a free end or misses the plate's slab, smooth
+    between (a smoothstep of the depth: a particle moving past the end meets no switch). The plate
+    stays whole up to its end (centred on the end, the band let a particle of the sloshing run
+    through a plate of no thickness just below its top); its shadow fades over a band past it. The depth is how far the part of the segment inside the plate's slab
+    (its extent across the plate) reaches in along the plate. Touching the slab only where the
+    segment starts (a probe on a face) is no cover."""
+    ax = pl.axis
+    al = 1 - ax
+    lo = pl.block[ax]
+    hi = pl.block[ax + 2]
+    d = b - a
     t0 = float(0.0)
     t1 = float(1.0)
-    d = b - a
-    for k in range(2):
-        lo = r[k]
-        hi = r[k + 2]
-        if wp.abs(d[k]) < 1.0e-12:
-            if a[k] < lo or a[k] > hi:
-                return False
-        else:
-            ta = (lo - a[k]) / d[k]
-            tb = (hi - a[k]) / d[k]
-            if ta > tb:
-                tmp = ta
-                ta = tb
-                tb = tmp
-            t0 = wp.max(t0, ta)
-            t1 = wp.min(t1, tb)
-            if t0 > t1:
-                return False
-    return t1 > 1.0e-6  # touching it only where the segment starts (a probe on a face) is no crossing
+    if wp.abs(d[ax]) < 1.0e-12:
+        if a[ax] < lo or a[ax] > hi:
+            return 0.0
+    else:
+        ta = (lo - a[ax]) / d[ax]
+        tb = (hi - a[ax]) / d[ax]
+        t0 = wp.max(t0, wp.min(ta, tb))
+        t1 = wp.min(t1, wp.max(ta, tb))
+        if t0 > t1:
+            return 0.0
+    if t1 <= 1.0e-6:
+        return 0.0
+    u0 = a[al] + t0 * d[al]
+    u1 = a[al] + t1 * d[al]
+    depth = wp.min(wp.max(u0, u1) - pl.block[al], pl.block[al + 2] - wp.min(u0, u1))
+    z = wp.clamp(depth / pl.band + 1.0, 0.0, 1.0)
+    return z * z * (3.0 - 2.0 * z)
 
 
 @wp.func
-def in_sight(q_i: wp.vec2, tag_i: int, q_j: wp.vec2, tag_j: int, plates: wp.array(dtype=ThinPlate)):
-    """Whether particles i and j (tank-frame positions q [m], side tags) see each other past the
-    thin plates. Two ordinary particles: when the segment between them misses every plate. A wall
-    or dummy particle of side s of plate k and an ordinary particle: when that one is on side s
-    and the plate stands between them (the side's own solid, standing in for what lies behind the
-    plate). Two of the same side's: always; of different sides: never."""
+def side_share(q: wp.vec2, side: int, pl: ThinPlate):
+    """How much the ordinary particle at q [m] (tank frame) belongs to side `side` of the plate [-]:
+    1 on that side of the mid-line, 0 on the other, smooth over band across it (a smoothstep).
+    Beside a plate a particle stands at least half a spacing off the mid-line, where the share is 1
+    or 0; only one beyond a free end (over the mid-line's continuation) shares its sides."""
+    z = wp.clamp((q[pl.axis] - pl.mid) / pl.band + 0.5, 0.0, 1.0)
+    s1 = z * z * (3.0 - 2.0 * z)
+    if side == 1:
+        return s1
+    return 1.0 - s1
+
+
+@wp.func
+def sight_share(q_i: wp.vec2, tag_i: int, q_j: wp.vec2, tag_j: int, plates: wp.array(dtype=ThinPlate)):
+    """How much particles i and j (tank-frame positions q [m], side tags) see of each other past the
+    thin plates [-] (symmetric in i, j). Two ordinary particles: the share of the sight line no
+    plate covers (1 - cover, over the plates). A wall or dummy particle of side s of plate k and an
+    ordinary particle: the share plate k covers (the side's own solid stands in for what lies behind
+    the plate: beside a free end the plate's own particle and the fluid behind it share the sight,
+    one's 1 - c the other's c); inside the plate's slab, where both sides have their particles, times
+    how much the ordinary one is on side s (side_share: 1 or 0 beside the plate, smooth beyond a
+    free end, over the mid-line). Outside the slab a side's particle stands where only the other
+    side's fluid is, which no sight line from that side's fluid crosses the plate to reach. Two of the same side's:
+    1; of different sides: 0."""
+    f = float(1.0)
     for k in range(plates.shape[0]):
         pl = plates[k]
         vi = tag_i > 0 and (tag_i - 1) / 2 == k
         vj = tag_j > 0 and (tag_j - 1) / 2 == k
         if vi and vj:
             if (tag_i - 1) % 2 != (tag_j - 1) % 2:
-                return False
+                return 0.0
         elif vi or vj:
             s_v = (tag_j - 1) % 2
             q_r = q_i
+            q_v = q_j
             if vi:
                 s_v = (tag_i - 1) % 2
                 q_r = q_j
-            s_r = int(1)
-            if q_r[pl.axis] < pl.mid:
-                s_r = 0
-            if s_r != s_v:
-                return False
-            if not crosses(q_i, q_j, pl.block):
-                return False
-        elif crosses(q_i, q_j, pl.block):
-            return False
-    return True
+                q_v = q_i
+            w = float(1.0)  # a virtual particle outside the plate's slab: the other side has none there
+            if q_v[pl.axis] >= pl.block[pl.axis] and q_v[pl.axis] <= pl.block[pl.axis + 2]:
+                w = side_share(q_r, s_v, pl)  # inside it both sides have one: each its side's share
+            f *= w * cover(q_i, q_j, pl)
+        else:
+            f *= 1.0 - cover(q_i, q_j, pl)
+        if f <= 0.0:
+            return 0.0
+    return f
 
 
 @wp.struct
@@ -145,9 +175,9 @@ def sight_struct(grid: int, side_tag, plates, offset) -> Sight:
 
 @wp.func
 def sees(sight: Sight, q: wp.vec2, j: int, x_j: wp.vec2):
-    """Whether the point q (tank frame [m]; an ordinary one, side tag 0) sees particle j at x_j [m]
-    (its current position) past the thin plates (in_sight)."""
-    return in_sight(q, 0, x_j - sight.offset, sight.side_tag[j], sight.plates)
+    """How much the point q (tank frame [m]; an ordinary one, side tag 0) sees of particle j at x_j
+    [m] (its current position) past the thin plates [-] (sight_share)."""
+    return sight_share(q, 0, x_j - sight.offset, sight.side_tag[j], sight.plates)
 
 
 @wp.kernel
@@ -162,8 +192,11 @@ def find_neighbors_sided(
     nl: NeighborList,
     overflow: wp.array(dtype=wp.int32),
 ):
-    """find_neighbors for a tank with thin plates: a pair is kept when in sight (in_sight). side_tag: 0, or 1 + 2 k + s for a wall or dummy particle of side s of plate k, shape
-    (n,); tank_offset[0]: the tank's displacement [m] (the plates' regions are in its frame)."""
+    """find_neighbors for a tank with thin plates: a pair is kept when i and j see something of each
+    other (sight_share > 0), its share written into nl.sight beside it (every pair sum weighs the
+    pair by it: common.pair_share). side_tag: 0, or 1 + 2 k + s for a wall or dummy particle of side
+    s of plate k, shape (n,); tank_offset[0]: the tank's displacement [m] (the plates' regions are
+    in its frame)."""
     i = wp.tid()
     x_i = x3[i]
     o = tank_offset[0]
@@ -173,7 +206,10 @@ def find_neighbors_sided(
     for j in wp.hash_grid_query(grid, x_i, params.h):
         if j != i:
             if wp.length(x_i - x3[j]) < params.h:
-                if in_sight(q_i, tag_i, wp.vec2(x3[j][0], x3[j][1]) - o, side_tag[j], plates):
+                f = sight_share(q_i, tag_i, wp.vec2(x3[j][0], x3[j][1]) - o, side_tag[j], plates)
+                if f > 0.0:
+                    if count < params.max_neighbors:
+                        nl.sight[neighbor_slot(nl, i, count)] = f
                     count = keep(nl, i, j, count, params)
     finish(nl, overflow, i, count, params)
 

@@ -7,7 +7,7 @@ gradient ``B_i grad_w_ij`` (``geometry.compute_correction``; B = I without kerne
 
 import warp as wp
 
-from .common import NeighborList, Particles, SPHParams, kernel_grad_w, neighbor, share
+from .common import NeighborList, Particles, SPHParams, kernel_grad_w, neighbor, pair_share, sight_of
 
 wp.set_module_options({"enable_backward": False})
 
@@ -28,7 +28,7 @@ def pressure_gradient(i: int, pa: Particles, nl: NeighborList, params: SPHParams
     g = wp.vec2(0.0, 0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
-        s_j = share(j, pa, params)
+        s_j = pair_share(nl, i, k, j, pa, params)
         if s_j <= 0.0:
             continue
         x_ij = x_i - pa.x[j]
@@ -50,5 +50,5 @@ def velocity_gradient(i: int, pa: Particles, nl: NeighborList, params: SPHParams
         x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            g += params.vol * wp.outer(pa.v[j] - v_i, corrected_grad_w(b_i, x_ij, r_ij, params))
+            g += (sight_of(nl, i, k) * params.vol) * wp.outer(pa.v[j] - v_i, corrected_grad_w(b_i, x_ij, r_ij, params))
     return g

@@ -36,7 +36,7 @@ kernels (Jacobi, CG and their device scalars) are in ``krylov.py``.
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
-from .common import kernel_grad_w, kernel_w, neighbor, share, weight_slot
+from .common import kernel_grad_w, kernel_w, neighbor, pair_share, weight_slot
 
 wp.set_module_options({"enable_backward": False})
 
@@ -106,7 +106,7 @@ def assemble_ppe(
         x_ij = x_i - x[j]
         r_ij = wp.length(x_ij)
         w = float(0.0)
-        s_j = share(j, pa, params)
+        s_j = pair_share(nl, i, k, j, pa, params)
         air = s_j <= 0.0
         if params.density_rate > 0.0 and r_ij < params.h:  # the density term's sum (nothing when off)
             if s_j < 1.0 or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
@@ -188,7 +188,7 @@ def reference_kernel_sums(
         j = neighbor(nl, i, k)
         r_ij = wp.length(x_i - pa.x[j])
         if r_ij < params.h and r_ij > 0.0:
-            if share(j, pa, params) < 1.0 or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
+            if pair_share(nl, i, k, j, pa, params) < 1.0 or (kind[j] == FLUID and row_type[j] != ROW_UNKNOWN):
                 full = 0
             else:
                 s_i += params.vol * kernel_w(r_ij, params.h, params.w0)

@@ -3,7 +3,7 @@ Smagorinsky eddy viscosity (paper Eq. 8)."""
 
 import warp as wp
 
-from .common import NeighborList, Particles, SPHParams, StepInputs, neighbor
+from .common import NeighborList, Particles, SPHParams, StepInputs, neighbor, sight_of
 from .operators import corrected_grad_w, velocity_gradient
 
 wp.set_module_options({"enable_backward": False})
@@ -60,5 +60,5 @@ def predict_velocity(
                 nu_ij += 0.5 * (nu_t[i] + nu_t[j])
             else:
                 nu_ij += nu_t[i]
-            visc += (2.0 * params.vol * nu_ij * wp.dot(e_ij, grad_w_ij) / r_ij) * (v_i - v[j])
+            visc += (2.0 * sight_of(nl, i, k) * params.vol * nu_ij * wp.dot(e_ij, grad_w_ij) / r_ij) * (v_i - v[j])
     v_star[i] = v_i + step.dt[0] * (step.body_force[0] + visc)

@@ -32,7 +32,7 @@ def sample_pressure(
 
     Fluid and submerged wall and dummy particles take part (a point on a wall is then at the centre
     of a symmetric support, and a linear field is read without bias), those the point sees past
-    thin plates (neighbors.in_sight: its own side's); NaN when fluid covers less than 10 % of the
+    thin plates (neighbors.sight_share: its own side's, with its share); NaN when fluid covers less than 10 % of the
     kernel support there (no fluid near the probe). sight: its grid holds the current positions.
     """
     k = wp.tid()
@@ -45,7 +45,9 @@ def sample_pressure(
     for j in wp.hash_grid_query(sight.grid, q3, params.h):
         r = wp.length(q - x[j])
         s_j = share(j, pa, params)  # a wall in the wet/dry band with its share
-        if r < params.h and s_j > 0.0 and sees(sight, probe_x[k], j, x[j]):
+        if r < params.h and s_j > 0.0:
+            s_j *= sees(sight, probe_x[k], j, x[j])  # past thin plates, the share in sight
+        if r < params.h and s_j > 0.0:
             w = s_j * params.vol * kernel_w(r, params.h, params.w0)
             num += w * pa.p[j]
             den += w
@@ -75,10 +77,10 @@ def sample_fluid_fraction(
     q = q_t + sight.offset
     s = float(0.0)
     for j in wp.hash_grid_query(sight.grid, wp.vec3(q[0], q[1], 0.0), params.h):
-        if j < params.n_fluid and sees(sight, q_t, j, x[j]):  # (a fluid particle's side tag is 0)
+        if j < params.n_fluid:  # (a fluid particle's side tag is 0)
             r = wp.length(q - x[j])
             if r < params.h:
-                s += params.vol * kernel_w(r, params.h, params.w0)
+                s += (sees(sight, q_t, j, x[j]) * params.vol) * kernel_w(r, params.h, params.w0)
     fraction[g, k] = s
 
 

@@ -10,7 +10,7 @@ on a lattice at rest. A shift is capped at ``max_shift``.
 import warp as wp
 
 from .common import FLUID, ROW_UNKNOWN, NeighborList, Particles, SPHParams, StepInputs
-from .common import kernel_grad_w, kernel_w, neighbor, share
+from .common import kernel_grad_w, kernel_w, neighbor, pair_share
 from .operators import pressure_gradient, velocity_gradient
 
 wp.set_module_options({"enable_backward": False})
@@ -49,7 +49,7 @@ def compute_shift(
     near_surface = int(0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
-        s_j = share(j, pa, params)
+        s_j = pair_share(nl, i, k, j, pa, params)
         if pa.kind[j] == FLUID:
             if row_type[j] != ROW_UNKNOWN:
                 near_surface = 1

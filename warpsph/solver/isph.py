@@ -72,7 +72,9 @@ class ISPHSolver:
         rects = np.array([r for b, r in enumerate(model.baffle_rectangles) if b not in thin],
                          dtype=np.float32).reshape(-1, 4)
         self.baffles = wp.array(rects, dtype=wp.vec4, device=d)  # solid faces of the baffles [m]
-        self.nl = m.neighbor_list(self.nbr, self.nbr_count)
+        # each pair's share of sight past thin plates (only with them: neighbors.sight_share)
+        self.nbr_sight = wp.zeros(n * cap, dtype=float, device=d) if m.thin_plates else None
+        self.nl = m.neighbor_list(self.nbr, self.nbr_count, self.nbr_sight)
         ts = self.tank_solids = correction.Tank()
         ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
         self._bundles = None  # (state, its Particles, its StepInputs, its correction.Backstop)
