@@ -38,7 +38,11 @@ class VolumeMonitor:
         d, m = model.device, model
         self.sums = wp.zeros(2, dtype=float, device=d)
         n_st = min(64, max(1, int(m.tank_length / (2.0 * m.dx))))  # every 2 dx, at most 64: a mean level
-        xs = (np.arange(n_st) + 0.5) * (m.tank_length / n_st)
+        # a quarter spacing off the lattice's lines, where the solids' faces stand: along a face the
+        # kernel sum is 1/2, the wet threshold itself, and a station there read a plate one spacing
+        # thick in still water as 2.4 % more area after 1 s (measured, 25 mm), feeding the volume term
+        xs = (np.arange(n_st) + 0.5) * (m.tank_length / n_st) + 0.25 * m.dx
+        xs = np.minimum(xs, m.tank_length - 0.25 * m.dx)
         self.station_x = wp.array(xs.astype(np.float32), dtype=float, device=d)
         self.dy = m.dx / 4.0
         top = m.tank_height + 0.5 * m.tank_length
