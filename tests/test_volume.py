@@ -129,3 +129,24 @@ def test_area_guard_stops_a_fluid_that_grew(wp):
         scaled(1.03, max_area_gain=0.02).measure_volume()
     assert scaled(0.97, max_area_gain=0.02).measure_volume()["area_drift"] < -0.02
     assert 0.025 < scaled(1.03).measure_volume()["area_drift"] < 0.035
+
+
+def test_a_plate_one_spacing_thick_reads_no_area_in_still_water(wp):
+    """Still water beside a vertical plate one spacing thick (25 mm): the area measure stays within
+    0.1 % over 0.4 s. A station line along the plate's face reads the kernel sum 1/2, the wet
+    threshold itself (measured: +0.46 % at 0.4 s, +2.4 % at 1 s, which the volume term then took out
+    of the fluid); the stations stand a quarter spacing off every baffle's face."""
+    from warpsph.simulation import Simulation
+    from warpsph.volume import station_lines
+
+    dx = 0.025
+    case = make_case(baffles=[{"kind": "vertical", "x": 0.4 + dx / 2, "height": 0.15, "thickness": dx}])
+    sim = Simulation(case, "cpu")
+    xs = sim.volume.station_x.numpy()
+    faces = np.array([f for r in sim.model.baffle_rectangles for f in (r[0], r[2])])
+    assert np.abs(xs[:, None] - faces[None]).min() >= 0.25 * dx * (1 - 1e-6)
+    assert np.any(np.isclose(faces, 0.425))  # the nominal line x = 0.425 is the plate's face
+    assert np.allclose(station_lines(0.8, 16, [], dx), (np.arange(16) + 0.5) * 0.05)  # no baffle: as even
+    for t in (0.1, 0.2, 0.3, 0.4):
+        sim.advance(t)
+        assert abs(sim.measure_volume()["area_drift"]) < 1e-3, t

@@ -38,11 +38,7 @@ class VolumeMonitor:
         d, m = model.device, model
         self.sums = wp.zeros(2, dtype=float, device=d)
         n_st = min(64, max(1, int(m.tank_length / (2.0 * m.dx))))  # every 2 dx, at most 64: a mean level
-        # a quarter spacing off the lattice's lines, where the solids' faces stand: along a face the
-        # kernel sum is 1/2, the wet threshold itself, and a station there read a plate one spacing
-        # thick in still water as 2.4 % more area after 1 s (measured, 25 mm), feeding the volume term
-        xs = (np.arange(n_st) + 0.5) * (m.tank_length / n_st) + 0.25 * m.dx
-        xs = np.minimum(xs, m.tank_length - 0.25 * m.dx)
+        xs = station_lines(m.tank_length, n_st, m.baffle_rectangles, m.dx)
         self.station_x = wp.array(xs.astype(np.float32), dtype=float, device=d)
         self.dy = m.dx / 4.0
         top = m.tank_height + 0.5 * m.tank_length
@@ -111,6 +107,22 @@ class VolumeMonitor:
             self.s0, self.level0 = float(ref["s0"]), float(ref["level0"])
         if ref.get("area0") is not None:
             self.area0 = float(ref["area0"])
+
+
+def station_lines(length: float, n: int, baffles, dx: float) -> np.ndarray:
+    """x [m] of n vertical station lines evenly across a tank of this length, each moved to a
+    quarter spacing off any baffle's vertical face (baffles: snapped rectangles (x0, y0, x1, y1)
+    [m]) it stood nearer than that: along a face the kernel sum is 1/2, the wet threshold itself,
+    and a station on the face of a plate one spacing thick read 2.4 % more area after 1 s of still
+    water (measured, 25 mm), which the volume term then took out of the fluid."""
+    xs = (np.arange(n) + 0.5) * (length / n)
+    faces = np.array([f for r in baffles for f in (r[0], r[2])], dtype=float)
+    for k, x in enumerate(xs):
+        if faces.size:
+            f = faces[np.argmin(np.abs(faces - x))]
+            if abs(x - f) < 0.25 * dx:
+                xs[k] = f + (0.25 * dx if x >= f else -0.25 * dx)
+    return xs
 
 
 def wet_area(fraction: np.ndarray, dy: float, dx: float, level: float = 0.5) -> float:
