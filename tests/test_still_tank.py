@@ -55,3 +55,33 @@ def test_still_tank_stays_hydrostatic_and_still(wp, dx, closed):
         assert abs(probes[f"p{k}"] - expected) <= 0.01 * expected, (f, probes[f"p{k}"], expected)
     assert abs(probes["surface"] - H) < 0.25 * dx
 
+
+
+@pytest.mark.parametrize("extra", [0.4, 0.6, 0.85])
+def test_a_tank_of_no_whole_spacings_holds_still_water_without_the_backstop(wp, extra):
+    """A tank 0.8 m + 0.4, 0.6 or 0.85 spacings long, its water as long: the lattice holds whole
+    spacings (32, 33, 33), so the right wall's face stands at 0.8 or 0.825 m, not at the length asked
+    for. The backstop and the wall spring keep the fluid off that face: in 0.3 s of still water
+    nothing is put back or sprung, and the clip (at half a spacing, where a lattice's first row
+    stands: it acts on still water, rounding decides) acts no more than in the 0.8 m tank. Measured
+    with the nominal face: at 0.6 the last column stood 0.1 spacings off it and 2,703 particle-steps
+    were put back; at 0.85 it stands 0.35 spacings off, inside the spring's reach (a random case of
+    CI's seed 0 at 10.85 mm: 0.38 spacings, the spring acting from the first step)."""
+    from warpsph.simulation import Simulation
+
+    dx = 0.025
+    clips = {}
+    for length in (0.8, 0.8 + extra * dx):
+        for spring in (0.0, 1000.0):
+            solver = {"wall_clip_distance": 0.25, "wall_spring_frequency": spring} if spring else {}
+            case = make_case(tank={"length": length, "height": 0.5}, fluid=[{"min": [0.0, 0.0], "max": [length, 0.3]}],
+                             particles={"spacing": dx}, solver=solver, time={"end": 0.3, "output_interval": 0.1})
+            sim = Simulation(case, "cpu")
+            assert sim.model.face_length == pytest.approx(round(length / dx) * dx)
+            sim.advance(0.3)
+            crutches = sim._crutch_scalars()
+            assert int(sim.state.wall_contacts.numpy()[0]) == 0, (length, solver)
+            assert crutches["wall_springs"] == 0, (length, solver, crutches)
+            if not spring:
+                clips[length] = crutches["wall_clips"]
+    assert clips[0.8 + extra * dx] <= 1.1 * clips[0.8] + 10, clips

@@ -61,7 +61,7 @@ def where(sim, what: str) -> str:
         i = int(np.argmax(bad))
     elif what == "outside":
         q = x[:, 0] - sim.tank_offset()
-        out = (q < -m.dx) | (q > m.tank_length + m.dx) | (x[:, 1] < -m.dx) | (x[:, 1] > m.tank_lid + m.dx)
+        out = (q < -m.dx) | (q > m.face_length + m.dx) | (x[:, 1] < -m.dx) | (x[:, 1] > m.face_lid + m.dx)
         i = int(np.argmax(out))
     elif what == "collapsed":  # the fluid particle nearest to another, over its neighbour list
         so, cap = sim.solver, m.params.max_neighbors

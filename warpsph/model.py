@@ -89,6 +89,13 @@ class Model:
         self.tank_length = case.tank.length
         self.tank_height = case.tank.height
         self.tank_lid = case.tank.height if getattr(case.tank, "closed", False) else 1.0e30  # [m]
+        # where the solids' faces stand: the lattice holds whole spacings (builder.build_particles
+        # rounds the tank to them), so a tank of 1.8215 m at 10.85 mm has its right wall's face at
+        # 168 dx = 1.8228 m; the backstop and the spring keep the fluid off these faces, not off the
+        # nominal ones (measured: the nominal face put the last column 0.38 dx off it, inside the
+        # spring's reach from the first step and within the clip's at rest) [m]
+        self.face_length = round(case.tank.length / self.dx) * self.dx
+        self.face_lid = round(case.tank.height / self.dx) * self.dx if self.tank_lid < 1.0e29 else 1.0e30
         self.gravity = tuple(case.fluid_properties.gravity)
         self.density = case.fluid_properties.density
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)

@@ -76,7 +76,7 @@ class ISPHSolver:
         self.nbr_sight = wp.zeros(n * cap, dtype=float, device=d) if m.thin_plates else None
         self.nl = m.neighbor_list(self.nbr, self.nbr_count, self.nbr_sight)
         ts = self.tank_solids = correction.Tank()
-        ts.length, ts.lid, ts.baffles, ts.plates = m.tank_length, m.tank_lid, self.baffles, m.thin_plate_array
+        ts.length, ts.lid, ts.baffles, ts.plates = m.face_length, m.face_lid, self.baffles, m.thin_plate_array
         self._bundles = None  # (state, its Particles, its StepInputs, its correction.Backstop)
         self.system = PPESystem(m, self.nl)
         self.preconditioner = m.preconditioner  # resolved once, by the Model

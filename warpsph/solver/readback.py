@@ -17,7 +17,7 @@ def fluid_stats(solver, s: State, margin: float, offset: float = 0.0) -> dict:
     m = solver.model
     solver.stats.zero_()
     lo = wp.vec2(offset - margin, -margin)
-    hi = wp.vec2(offset + m.tank_length + margin, m.tank_lid + margin)
+    hi = wp.vec2(offset + m.face_length + margin, m.face_lid + margin)
     solver._launch(diagnostics.reduce_fluid_stats, m.n_fluid, [s.x, s.v, s.p, lo, hi], [solver.stats])
     solver._launch(diagnostics.count_collapsed_pairs, m.n_fluid, [solver.particles(s), solver.nl, m.params],
                    [solver.stats])
