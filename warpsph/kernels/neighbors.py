@@ -56,8 +56,8 @@ class ThinPlate:
     """One thin plate (builder.ThinPlate) on the device: axis 0 (thin along x) or 1, mid [m] its
     mid-line on that axis (a particle below it is on side 0); rect: the plate (x0, y0, x1, y1) [m]
     in the tank frame; block: the plate reaching on into the tank wall it stands on, as deep as
-    the dummies go: what sight lines may not cross; band [m]: the width over which a sight line
-    passing a free end goes from blocked to clear (cover)."""
+    the dummies go: what sight lines may not cross; band [m]: the width past a free end over
+    which a sight line goes from blocked to clear (cover)."""
 
     axis: int
     mid: float
@@ -70,11 +70,12 @@ class ThinPlate:
 def cover(a: wp.vec2, b: wp.vec2, pl: ThinPlate):
     """How much of the sight line a-b [m] (tank frame) the plate covers [-]: 1 where it meets the
     block, 0 where it passes more than band clear of a free end or misses the plate's slab, smooth
-    between (a smoothstep of the depth: a particle moving past the end meets no switch). The plate
-    stays whole up to its end (centred on the end, the band let a particle of the sloshing run
-    through a plate of no thickness just below its top); its shadow fades over a band past it. The depth is how far the part of the segment inside the plate's slab
-    (its extent across the plate) reaches in along the plate. Touching the slab only where the
-    segment starts (a probe on a face) is no cover."""
+    between (a smoothstep of the depth: a particle moving past the end meets no switch). The depth
+    is how far the part of the segment inside the plate's slab (its extent across the plate)
+    reaches in along the plate. The plate stays whole up to its end (centred on the end, the band
+    let a particle of the sloshing run through a plate of no thickness just below its top); its
+    shadow fades over a band past it. Touching the slab only where the segment starts (a probe on
+    a face) is no cover."""
     ax = pl.axis
     al = 1 - ax
     lo = pl.block[ax]
@@ -124,8 +125,8 @@ def sight_share(q_i: wp.vec2, tag_i: int, q_j: wp.vec2, tag_j: int, plates: wp.a
     one's 1 - c the other's c); inside the plate's slab, where both sides have their particles, times
     how much the ordinary one is on side s (side_share: 1 or 0 beside the plate, smooth beyond a
     free end, over the mid-line). Outside the slab a side's particle stands where only the other
-    side's fluid is, which no sight line from that side's fluid crosses the plate to reach. Two of the same side's:
-    1; of different sides: 0."""
+    side's fluid is, which no sight line from that side's fluid crosses the plate to reach. Two of
+    the same side's: 1; of different sides: 0."""
     f = float(1.0)
     for k in range(plates.shape[0]):
         pl = plates[k]
