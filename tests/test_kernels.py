@@ -389,11 +389,12 @@ def test_sight_past_a_thin_plates_free_end_has_no_switch(wp):
     from warpsph.kernels.neighbors import ThinPlate, sight_share
     from warpsph.model import Model
 
-    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}], solver={"plate_sight_band": 1.0},
                      baffles=[{"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": 0.0}])
     model = Model(case, build_particles(case), "cpu")
     dx = model.dx
     (plate,) = model.thin_plates
+    assert plate.band == pytest.approx(dx)
     assert plate.rect[0] == pytest.approx(0.6) and plate.rect[1] == plate.rect[3] == pytest.approx(0.1)
 
     @wp.kernel
@@ -419,3 +420,10 @@ def test_sight_past_a_thin_plates_free_end_has_no_switch(wp):
     assert seen["fluid"].min() < 0.05 and seen["fluid"].max() > 0.95  # the whole range is crossed
     slope = np.abs(np.diff(seen["fluid"])).max() / step  # [1/m]
     assert slope < 3.0 / dx, (slope, 1 / dx)  # a smoothstep over one spacing of depth: about 1.5 / band
+    # the default (plate_sight_band = 0): the hard sight line, the whole pair flipping at once
+    case0 = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+                      baffles=[{"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": 0.0}])
+    hard = Model(case0, build_particles(case0), "cpu")
+    out = wp.zeros(len(s), dtype=float, device="cpu")
+    wp.launch(shares, dim=len(s), inputs=[q_i, q_j, 0, hard.thin_plate_array], outputs=[out], device="cpu")
+    assert set(np.unique(out.numpy())) == {0.0, 1.0} and np.abs(np.diff(out.numpy())).max() == 1.0

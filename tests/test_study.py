@@ -119,7 +119,7 @@ def test_baffles_damp_the_wall_pressure_in_real_runs(wp):
     paper's impulsive start, a plate of no thickness: the vertical baffle of D/L = 0.5 takes at least
     40 % of the wall probe's fluctuation off (measured over the second period, CPU, 2026-12-23: 520 Pa
     without a baffle, 140 Pa with it, -73 %; 2026-12-24, with the thin plates' smooth sight share
-    fading over a spacing past the plate's top: 250 Pa, -52 %; over the second and third, 2026-12-20: 653 against 252 Pa,
+    fading over a spacing past the plate's top, `plate_sight_band = 1`, not the default: 250 Pa, -52 %; over the second and third, 2026-12-20: 653 against 252 Pa,
     -61 %; at 10 mm 649 against 139 Pa, -79 %).
     At 20 mm the 6 cm of water over the plate's top are three particles: -27 % with the walls'
     wet/dry band, -49 % with the hard switch before it, which at 15 and 10 mm gave -54 and -79 %."""

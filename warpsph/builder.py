@@ -95,8 +95,9 @@ class ThinPlate:
 
     baffle: its index in [[baffles]]; rect: the plate (snapped; x0 == x1 or y0 == y1 for zero
     thickness); axis: 0 if thin along x (a vertical plate), 1 along y; mid: the plate's mid-line on
-    that axis [m]: a particle below it is on side 0, at or above it on side 1; band [m]: one
-    spacing, the width past a free end over which a sight line goes from blocked to clear
+    that axis [m]: a particle below it is on side 0, at or above it on side 1; band [m]: the
+    width past a free end over which a sight line goes from blocked to clear (``[solver]
+    plate_sight_band`` spacings; 0: a hard line)
     (kernels.neighbors.cover: measured, a hard switch there let two particles flanking the end
     jump towards it in still water)."""
 
@@ -140,7 +141,8 @@ def thin_plates(case) -> list[ThinPlate]:
             blk[k0] -= reach
         if blk[k1] >= (H if axis == 0 else L) - 1e-9 * dx:
             blk[k1] += reach
-        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk), dx))
+        out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk),
+                              case.solver.plate_sight_band * dx))
     return out
 
 

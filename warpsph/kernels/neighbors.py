@@ -98,6 +98,10 @@ def cover(a: wp.vec2, b: wp.vec2, pl: ThinPlate):
     u0 = a[al] + t0 * d[al]
     u1 = a[al] + t1 * d[al]
     depth = wp.min(wp.max(u0, u1) - pl.block[al], pl.block[al + 2] - wp.min(u0, u1))
+    if pl.band <= 0.0:  # the hard sight line
+        if depth >= 0.0:
+            return 1.0
+        return 0.0
     z = wp.clamp(depth / pl.band + 1.0, 0.0, 1.0)
     return z * z * (3.0 - 2.0 * z)
 
@@ -107,9 +111,15 @@ def side_share(q: wp.vec2, side: int, pl: ThinPlate):
     """How much the ordinary particle at q [m] (tank frame) belongs to side `side` of the plate [-]:
     1 on that side of the mid-line, 0 on the other, smooth over band across it (a smoothstep).
     Beside a plate a particle stands at least half a spacing off the mid-line, where the share is 1
-    or 0; only one beyond a free end (over the mid-line's continuation) shares its sides."""
-    z = wp.clamp((q[pl.axis] - pl.mid) / pl.band + 0.5, 0.0, 1.0)
-    s1 = z * z * (3.0 - 2.0 * z)
+    or 0; only one beyond a free end (over the mid-line's continuation) shares its sides. A band
+    of 0: side 1 at or above the mid-line, side 0 below."""
+    s1 = float(0.0)
+    if pl.band <= 0.0:
+        if q[pl.axis] >= pl.mid:
+            s1 = 1.0
+    else:
+        z = wp.clamp((q[pl.axis] - pl.mid) / pl.band + 0.5, 0.0, 1.0)
+        s1 = z * z * (3.0 - 2.0 * z)
     if side == 1:
         return s1
     return 1.0 - s1
