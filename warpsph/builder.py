@@ -271,12 +271,18 @@ def _side_set(case, nx, ny, rows, dx, thick, plate: ThinPlate, side: int, closed
     return walls, dummies, partner, normal, thin_face, group, wet.astype(np.int32)
 
 
+def lattice_cells(case) -> tuple[int, int]:
+    """The tank's interior in whole spacings (nx, ny): round(L / dx), round(H / dx). The solids'
+    faces stand at nx dx and ny dx, which a length that is no whole number of spacings is not."""
+    dx = case.particles.spacing
+    return int(round(case.tank.length / dx)), int(round(case.tank.height / dx))
+
+
 def build_particles(case) -> ParticleSet:
     """Lay out fluid, wall and dummy particles for a case (see module docstring). A thin plate
     (ThinPlate) is no solid of the common layout: each of its sides gets its own set."""
     dx = case.particles.spacing
-    nx = int(round(case.tank.length / dx))
-    ny = int(round(case.tank.height / dx))
+    nx, ny = lattice_cells(case)
     rows = dummy_rows_for(case.particles.support_ratio)
     closed = getattr(case.tank, "closed", False)
     thin = thin_plates(case)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .builder import BAFFLE0, ParticleSet, baffle_rectangles, snapped
+from .builder import BAFFLE0, ParticleSet, baffle_rectangles, lattice_cells, snapped
 from .kernels.common import NeighborList, SPHParams
 from .kernels.correction import N_CONTACTS, N_REMOVED
 from .schema import resolve_preconditioner
@@ -94,8 +94,9 @@ class Model:
         # 168 dx = 1.8228 m; the backstop and the spring keep the fluid off these faces, not off the
         # nominal ones (measured: the nominal face put the last column 0.38 dx off it, inside the
         # spring's reach from the first step and within the clip's at rest) [m]
-        self.face_length = round(case.tank.length / self.dx) * self.dx
-        self.face_lid = round(case.tank.height / self.dx) * self.dx if self.tank_lid < 1.0e29 else 1.0e30
+        nx, ny = lattice_cells(case)
+        self.face_length = nx * self.dx
+        self.face_lid = ny * self.dx if getattr(case.tank, "closed", False) else 1.0e30
         self.gravity = tuple(case.fluid_properties.gravity)
         self.density = case.fluid_properties.density
         self.kind = wp.array(particles.kind, dtype=wp.int32, device=self.device)
