@@ -204,7 +204,7 @@ def test_wall_spring_gives_back_what_it_takes(wp):
     from warpsph.model import Model
     from warpsph.builder import build_particles
 
-    case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0},
+    case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0, "wall_spring_damping": 0.0},
                      baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2, "thickness": 0.1}])
     model = Model(case, build_particles(case), "cpu")
     dx, dt = model.dx, 1.0e-3
@@ -241,6 +241,54 @@ def test_wall_spring_gives_back_what_it_takes(wp):
     assert abs(fix.removed.numpy()[correction.REMOVED_SPRING]) < 0.05 * e_in
 
 
+@pytest.mark.parametrize("damping", [2.0, 3.0])
+def test_wall_spring_damping_lets_a_particle_out_slowly(wp, damping):
+    """[solver] wall_spring_damping: released at rest 0.3 dx off the left face (0.1 dx inside the
+    spring's reach), the undamped spring sends a particle off at omega (0.1 dx) = 2.5 m/s at 25 mm,
+    its stored energy; damped (zeta 2 or 3: at the step limit omega dt = 1 the discrete dashpot needs more than the continuous critical 1), it creeps back to the reach line without passing it far
+    (under 0.45 dx after 60 steps) and leaves no faster than a tenth of that; one drifting in at 0.3 m/s
+    turns without being put back and leaves slower than it came, the spring's account showing the
+    kinetic energy taken (to 1e-6 J/m)."""
+    from warpsph.builder import build_particles
+    from warpsph.kernels import correction
+    from warpsph.kernels.common import StepInputs
+    from warpsph.model import Model
+
+    def run(zeta):
+        case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0,
+                                 "wall_spring_damping": zeta})
+        model = Model(case, build_particles(case), "cpu")
+        dx, dt = model.dx, 1.0e-3
+        x = np.array([[0.3 * dx, 0.1], [0.5 * dx, 0.3]], dtype=np.float32)
+        v0 = np.array([[0.0, 0.0], [-0.3, 0.0]], dtype=np.float32)
+        x_new = wp.array(x, dtype=wp.vec2, device="cpu")
+        v = wp.array(v0, dtype=wp.vec2, device="cpu")
+        step = StepInputs()
+        step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
+        step.dt = wp.array([dt], dtype=float, device="cpu")
+        tank = correction.Tank()
+        tank.length, tank.lid = model.tank_length, model.tank_lid
+        tank.baffles = wp.zeros(0, dtype=wp.vec4, device="cpu")
+        fix = correction.Backstop()
+        fix.x_new, fix.v, fix.row_type = x_new, v, wp.zeros(2, dtype=wp.int32, device="cpu")
+        fix.contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device="cpu")
+        fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device="cpu"), 0.1
+        for _ in range(60):  # drift, then the backstop (the solver's order)
+            x = x + dt * v.numpy()
+            x_new.assign(x)
+            wp.launch(correction.keep_inside_tank, dim=2, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
+            x = x_new.numpy()
+        return dx, x, v.numpy(), fix.contacts.numpy(), fix.removed.numpy()[correction.REMOVED_SPRING]
+
+    dx, _, u_free, _, _ = run(0.0)
+    assert u_free[0, 0] == pytest.approx(1000.0 * 0.1 * dx, rel=0.05)  # the stored energy, released
+    dx, x, u, c, removed = run(damping)
+    assert 0.38 * dx < x[0, 0] < 0.45 * dx and 0.0 <= u[0, 0] < 0.1 * u_free[0, 0], (x[0, 0] / dx, u[0, 0])
+    assert c[correction.CONTACTS_PUT_BACK] == 0 and 0.0 < u[1, 0] < 0.3, u[1]
+    e = 0.5 * 0.1 * (0.3**2 - float(u[1] @ u[1]) - float(u[0] @ u[0]))  # in: the drifter's; out: both
+    assert removed == pytest.approx(e, abs=1e-6)
+
+
 def test_wall_spring_pushes_each_side_of_a_thin_plate_off_its_own_face(wp):
     """The spring on a plate of no thickness: a particle at rest 0.3 dx off either face is pushed off
     the face of its own side (the side it started the step on), one 0.45 dx off is not touched."""
@@ -250,7 +298,7 @@ def test_wall_spring_pushes_each_side_of_a_thin_plate_off_its_own_face(wp):
     from warpsph.model import Model
 
     case = make_case(baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2}],
-                     solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0})
+                     solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0, "wall_spring_damping": 0.0})
     model = Model(case, build_particles(case), "cpu")
     dx, dev = model.dx, "cpu"
     pos = np.array([[0.5 - 0.3 * dx, 0.1], [0.5 + 0.3 * dx, 0.1], [0.5 - 0.45 * dx, 0.1]], dtype=np.float32)

@@ -146,6 +146,7 @@ class Model:
         prm.wall_clip = s.wall_clip_distance * self.dx
         prm.wall_spring = s.wall_spring_frequency**2
         prm.wall_spring_reach = s.wall_spring_distance * self.dx
+        prm.wall_spring_damping = 2.0 * s.wall_spring_damping * s.wall_spring_frequency
         prm.wet_band = s.wall_wet_band
         prm.n_fluid = self.n_fluid
         prm.n_rows = self.n_rows

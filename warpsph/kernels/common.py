@@ -53,6 +53,7 @@ class SPHParams:
     wall_clip: float  # a fluid particle nearer a solid than this loses its wall-ward velocity [m]
     wall_spring: float  # omega^2 of the wall spring [1/s^2] (0: off)
     wall_spring_reach: float  # the wall spring acts nearer a solid's face than this [m]
+    wall_spring_damping: float  # the wall spring's dashpot, 2 zeta omega [1/s] (0: undamped)
     wet_band: float  # width of a wall's wet/dry band, in spacings [-] (0: a hard switch)
     n_fluid: int  # number of fluid particles
     n_rows: int  # fluid + wall particles (the PPE unknowns)

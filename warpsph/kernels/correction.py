@@ -132,12 +132,14 @@ def tank_frame(fix: Backstop, i: int, step: StepInputs):
 
 
 @wp.func
-def spring_kick(d: float, dt: float, params: SPHParams) -> float:
-    """The wall spring's kick [m/s] away from a face at distance d [m] (negative: past it) over a step
-    of dt [s]: dt omega^2 (reach - d) within params.wall_spring_reach, else 0."""
+def spring_turn(u_n: float, d: float, dt: float, params: SPHParams) -> float:
+    """The velocity [m/s] away from a face (u_n before, d [m] the distance to it, negative past it)
+    after the wall spring over a step of dt [s]: within params.wall_spring_reach, (u_n + dt omega^2
+    (reach - d)) / (1 + dt c), c = params.wall_spring_damping [1/s] (the dashpot, implicit: stable at
+    any dt; 0 gives the undamped kick); outside the reach u_n."""
     if d < params.wall_spring_reach:
-        return dt * params.wall_spring * (params.wall_spring_reach - d)
-    return 0.0
+        return (u_n + dt * params.wall_spring * (params.wall_spring_reach - d)) / (1.0 + dt * params.wall_spring_damping)
+    return u_n
 
 
 @wp.func
@@ -155,8 +157,8 @@ def commit_spring(fix: Backstop, i: int, u: wp.vec2, step: StepInputs):
 def spring_off_tank(q: wp.vec2, u: wp.vec2, tank: Tank, dt: float, params: SPHParams) -> wp.vec2:
     """u [m/s] (relative to the walls) after the spring of the tank's faces and of the baffles' solid
     faces (each baffle's face the particle at q [m], tank frame, is nearest) over a step of dt [s]."""
-    u = wp.vec2(u[0] + spring_kick(q[0], dt, params) - spring_kick(tank.length - q[0], dt, params),
-                u[1] + spring_kick(q[1], dt, params) - spring_kick(tank.lid - q[1], dt, params))
+    u = wp.vec2(-spring_turn(-spring_turn(u[0], q[0], dt, params), tank.length - q[0], dt, params),
+                -spring_turn(-spring_turn(u[1], q[1], dt, params), tank.lid - q[1], dt, params))
     reach = params.wall_spring_reach
     baffles = tank.baffles
     for b in range(baffles.shape[0]):  # (x0, y0, x1, y1)
@@ -168,13 +170,13 @@ def spring_off_tank(q: wp.vec2, u: wp.vec2, tank: Tank, dt: float, params: SPHPa
             d_up = q[1] - r[3]
             m = wp.max(wp.max(d_left, d_right), wp.max(d_down, d_up))
             if m == d_left:
-                u = wp.vec2(u[0] - spring_kick(d_left, dt, params), u[1])
+                u = wp.vec2(-spring_turn(-u[0], d_left, dt, params), u[1])
             elif m == d_right:
-                u = wp.vec2(u[0] + spring_kick(d_right, dt, params), u[1])
+                u = wp.vec2(spring_turn(u[0], d_right, dt, params), u[1])
             elif m == d_down:
-                u = wp.vec2(u[0], u[1] - spring_kick(d_down, dt, params))
+                u = wp.vec2(u[0], -spring_turn(-u[1], d_down, dt, params))
             else:
-                u = wp.vec2(u[0], u[1] + spring_kick(d_up, dt, params))
+                u = wp.vec2(u[0], spring_turn(u[1], d_up, dt, params))
     return u
 
 
@@ -337,7 +339,7 @@ def keep_off_thin_plates(
         for k in range(plates.shape[0]):
             c, way, d, found = plate_face(plates[k], q, q0, params.wall_spring_reach)
             if found != 0:
-                u[c] = u[c] + way * spring_kick(d, step.dt[0], params)
+                u[c] = way * spring_turn(way * u[c], d, step.dt[0], params)
         commit_spring(fix, i, u, step)
     near = params.wall_clip
     gap = 0.25 * params.dx
