@@ -174,8 +174,16 @@ def test_sway_wall_pressure_far_from_resonance(wp):
     both walls at z = h/2. Amplitude of the fit c + d t + a sin + b cos (s) + the free mode 1 over the
     two periods after the ramp, within 10 % of the linear series (the issue's bound), in phase with
     the forcing (left wall -sin, right wall +sin), and the wave's part (the total less the rigid
-    tank's rho A s^2 L / 2) within 15 %. Measured (CPU, dx = 10 mm): +1.6 % and -0.1 % on the
-    total, -4.9 % and +6.9 % on the wave's part."""
+    tank's rho A s^2 L / 2), read from the walls' antisymmetric part (sin_right - sin_left) / 2,
+    within 20 %, each wall's within 30 %.
+
+    Why those bounds: a wall probe's wave part (3.27 Pa of the 32.5) moves with round-off. Three runs
+    a setting with gravity x 1, 1.0001, 1.0002 (CPU, 10 mm, 2026-12-24): the defaults read +4.3 /
+    +14.0 / -9.6 % at the left wall and +11.3 / +18.2 / +15.3 % at the right one (antisymmetric
+    part +7.8 / +16.1 / +2.9 %); the clip narrowed with the damped spring, the floor and the volume
+    term +2.3 to +8.3 % and +16.4 to +25.9 % (+7.8 to +14.1 %). The old bound of 15 % a wall passed
+    the defaults at gravity x 1 and failed them at x 1.0001. A response with no wave (-100 %) or
+    twice the wave (+100 %) still fails."""
     r = sway(0.01)
     assert not r["stopped"]
     theory = r["theory_amplitude"]  # 32.5 Pa
@@ -188,5 +196,6 @@ def test_sway_wall_pressure_far_from_resonance(wp):
         assert m["amplitude"] == pytest.approx(theory, rel=0.10), name
         assert m["sin_coefficient"] == pytest.approx(m["theory_sin_coefficient"], rel=0.10), name
         assert abs(m["cos_coefficient"]) < 0.10 * theory, name
-        # measured (CPU, 10 mm): 3.11 and 3.50 Pa, -4.9 % and +6.9 %
-        assert abs(m["sin_coefficient"]) - rigid == pytest.approx(wave_theory, rel=0.15), name
+        assert abs(m["sin_coefficient"]) - rigid == pytest.approx(wave_theory, rel=0.30), name
+    antisymmetric = 0.5 * (r["p_right"]["sin_coefficient"] - r["p_left"]["sin_coefficient"])
+    assert antisymmetric - rigid == pytest.approx(wave_theory, rel=0.20)
