@@ -1,8 +1,12 @@
 """benchmarks/dt_sweep.py: the shipped cases at several steps, one record a run, a bad override refused."""
 
 import json
+import os
+import sys
 
-from benchmarks import dt_sweep
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the project root
+
+from benchmarks import dt_sweep  # noqa: E402
 
 
 def test_dt_sweep_records_each_run_and_skips_those_done(tmp_path, capsys):
