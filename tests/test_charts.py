@@ -154,12 +154,12 @@ def test_repeats_of_a_cell_and_their_verdict():
     """--repeats: each repeat's gravity 1e-4 stronger again than the last (the cell's own gravity),
     ids <cell>/r<k>; a cell is stable only where every repeat is, and says in how many repeats its
     worst outcome came."""
-    specs, layout = stability.matrix(True, "cpu", ["sloshing"], ["default", "cfl 0.2"], repeats=3)
+    specs, layout = stability.matrix(True, "cpu", ["sloshing"], ["default", "cfl 0.5"], repeats=3)
     ids = [s.id for s in specs]
-    cell = layout["sloshing"]["cfl 0.2"]
+    cell = layout["sloshing"]["cfl 0.5"]
     assert ids.count(cell) == 1 and f"{cell}/r1" in ids and f"{cell}/r2" in ids and len(ids) == 6
     by = {s.id: s for s in specs}
-    assert "time.cfl=0.2" in by[f"{cell}/r2"].overrides
+    assert "time.cfl=0.5" in by[f"{cell}/r2"].overrides
     assert by[f"{cell}/r2"].overrides[-1] == "fluid_properties.gravity=[0, -9.811962]"
     assert by[f"{cell}/r1"].overrides[-1] == "fluid_properties.gravity=[0, -9.810981]"
     ok = {"status": "completed", "exit_code": 0, "wall_contacts": 0, "steps": 100, "particles": {"fluid": 1000},
