@@ -294,8 +294,8 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
 KNOWN: dict = {
-    # measured 2026-12-20 (CPU, the map's quick size): it completes, held off the walls by the backstop
-    "dam_break": "the wall backstop holds it: 0.51 contacts per 1,000 particle-steps (limit 0.01)",
+    # measured 2026-12-24 (CPU, the map's quick size, the case file's step now cfl 0.2; at cfl 1: 0.51)
+    "dam_break": "the wall backstop holds it: 0.33 contacts per 1,000 particle-steps (limit 0.01)",
     # measured 2026-12-21 (CPU, quick size, three repeats): degraded in 2 of 3 by the backstop
     "sloshing": "the wall backstop holds it in 2 of 3 repeats: 0.078 contacts per 1,000 particle-steps",
 }
