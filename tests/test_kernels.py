@@ -194,24 +194,17 @@ def test_wall_clip_distance_sets_where_the_backstop_takes_velocity(wp, clip, kee
     assert (v.numpy()[0, 0] == -1.0) == keeps
     assert fix.contacts.numpy()[correction.CONTACTS_CLIPPED] == (0 if keeps else 1)
 
-def test_wall_spring_gives_back_what_it_takes(wp):
-    """[solver] wall_spring_frequency: a particle drifting at 0.3 m/s into the left face (no other
-    force, the clip narrowed to the put-back) turns round inside the spring's reach (0.4 dx) without
-    being put back and leaves at the speed it came with (to 2 %), the spring's work back to about 0; one
-    0.45 dx off the face is not touched; a baffle's face pushes the same way."""
+def _drift_against_the_walls(model, x, v0, steps: int = 60, dt: float = 1.0e-3):
+    """Particles at x [m] with velocities v0 [m/s] (numpy, (n, 2)) drifting for steps steps of dt [s],
+    each followed by the tank's backstop (keep_inside_tank: the put-back, the clip, the wall spring),
+    as the solver orders them. Returns the positions after each step (a list), the end velocities,
+    the backstop's contact counts and its account of the kinetic energy each crutch took [J/m]."""
+    import warp as wp
+
     from warpsph.kernels import correction
     from warpsph.kernels.common import StepInputs
-    from warpsph.model import Model
-    from warpsph.builder import build_particles
 
-    case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0, "wall_spring_damping": 0.0},
-                     baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2, "thickness": 0.1}])
-    model = Model(case, build_particles(case), "cpu")
-    dx, dt = model.dx, 1.0e-3
-    bx0 = model.baffle_rectangles[0][0]
-    start = np.array([[0.5 * dx, 0.1], [0.45 * dx, 0.3], [bx0 - 0.5 * dx, 0.05]], dtype=np.float32)
-    x = start.copy()
-    v0 = np.array([[-0.3, 0.0], [0.0, 0.0], [0.3, 0.0]], dtype=np.float32)
+    n = len(x)
     x_new = wp.array(x, dtype=wp.vec2, device="cpu")
     v = wp.array(v0, dtype=wp.vec2, device="cpu")
     step = StepInputs()
@@ -219,26 +212,47 @@ def test_wall_spring_gives_back_what_it_takes(wp):
     step.dt = wp.array([dt], dtype=float, device="cpu")
     tank = correction.Tank()
     tank.length, tank.lid = model.tank_length, model.tank_lid
-    tank.baffles = wp.array(np.array(model.baffle_rectangles, dtype=np.float32), dtype=wp.vec4, device="cpu")
+    rects = np.array(model.baffle_rectangles, dtype=np.float32).reshape(-1, 4)
+    tank.baffles = wp.array(rects, dtype=wp.vec4, device="cpu")
     fix = correction.Backstop()
-    fix.x_new, fix.v, fix.row_type = x_new, v, wp.zeros(3, dtype=wp.int32, device="cpu")
+    fix.x_new, fix.v, fix.row_type = x_new, v, wp.zeros(n, dtype=wp.int32, device="cpu")
     fix.contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device="cpu")
     fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device="cpu"), 0.1
-    nearest = np.inf
-    for _ in range(60):  # drift, then the backstop (the solver's order)
+    path = []
+    for _ in range(steps):
         x = x + dt * v.numpy()
         x_new.assign(x)
-        wp.launch(correction.keep_inside_tank, dim=3, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
+        wp.launch(correction.keep_inside_tank, dim=n, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
         x = x_new.numpy()
-        nearest = min(nearest, x[0, 0])
-    vel, c = v.numpy(), fix.contacts.numpy()
+        path.append(x)
+    return path, v.numpy(), fix.contacts.numpy(), fix.removed.numpy()
+
+
+def test_wall_spring_gives_back_what_it_takes(wp):
+    """[solver] wall_spring_frequency: a particle drifting at 0.3 m/s into the left face (no other
+    force, the clip narrowed to the put-back) turns round inside the spring's reach (0.4 dx) without
+    being put back and leaves at the speed it came with (to 2 %), the spring's work back to about 0; one
+    0.45 dx off the face is not touched; a baffle's face pushes the same way."""
+    from warpsph.builder import build_particles
+    from warpsph.kernels import correction
+    from warpsph.model import Model
+
+    case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0, "wall_spring_damping": 0.0},
+                     baffles=[{"kind": "vertical", "x": 0.5, "height": 0.2, "thickness": 0.1}])
+    model = Model(case, build_particles(case), "cpu")
+    dx = model.dx
+    bx0 = model.baffle_rectangles[0][0]
+    start = np.array([[0.5 * dx, 0.1], [0.45 * dx, 0.3], [bx0 - 0.5 * dx, 0.05]], dtype=np.float32)
+    v0 = np.array([[-0.3, 0.0], [0.0, 0.0], [0.3, 0.0]], dtype=np.float32)
+    path, vel, c, removed = _drift_against_the_walls(model, start.copy(), v0)
+    x, nearest = path[-1], min(p[0, 0] for p in path)
     assert c[correction.CONTACTS_PUT_BACK] == 0 and c[correction.CONTACTS_CLIPPED] == 0, c
     assert 0.25 * dx < nearest < 0.4 * dx, nearest / dx  # it went into the reach and turned there
     assert vel[0, 0] == pytest.approx(0.3, rel=0.02) and vel[2, 0] == pytest.approx(-0.3, rel=0.02), vel
     assert np.all(vel[1] == 0.0) and np.all(x[1] == start[1])  # outside the reach: untouched
     assert c[correction.CONTACTS_SPRUNG] > 0
     e_in = 0.5 * 0.1 * 2 * 0.3**2  # the two bounces' kinetic energy
-    assert abs(fix.removed.numpy()[correction.REMOVED_SPRING]) < 0.05 * e_in
+    assert abs(removed[correction.REMOVED_SPRING]) < 0.05 * e_in
 
 
 @pytest.mark.parametrize("damping", [2.0, 3.0])
@@ -251,34 +265,17 @@ def test_wall_spring_damping_lets_a_particle_out_slowly(wp, damping):
     kinetic energy taken (to 1e-6 J/m)."""
     from warpsph.builder import build_particles
     from warpsph.kernels import correction
-    from warpsph.kernels.common import StepInputs
     from warpsph.model import Model
 
     def run(zeta):
         case = make_case(solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0,
                                  "wall_spring_damping": zeta})
         model = Model(case, build_particles(case), "cpu")
-        dx, dt = model.dx, 1.0e-3
+        dx = model.dx
         x = np.array([[0.3 * dx, 0.1], [0.5 * dx, 0.3]], dtype=np.float32)
         v0 = np.array([[0.0, 0.0], [-0.3, 0.0]], dtype=np.float32)
-        x_new = wp.array(x, dtype=wp.vec2, device="cpu")
-        v = wp.array(v0, dtype=wp.vec2, device="cpu")
-        step = StepInputs()
-        step.tank_offset = step.wall_velocity = wp.zeros(1, dtype=wp.vec2, device="cpu")
-        step.dt = wp.array([dt], dtype=float, device="cpu")
-        tank = correction.Tank()
-        tank.length, tank.lid = model.tank_length, model.tank_lid
-        tank.baffles = wp.zeros(0, dtype=wp.vec4, device="cpu")
-        fix = correction.Backstop()
-        fix.x_new, fix.v, fix.row_type = x_new, v, wp.zeros(2, dtype=wp.int32, device="cpu")
-        fix.contacts = wp.zeros(correction.N_CONTACTS, dtype=wp.int32, device="cpu")
-        fix.removed, fix.mass = wp.zeros(correction.N_REMOVED, dtype=wp.float64, device="cpu"), 0.1
-        for _ in range(60):  # drift, then the backstop (the solver's order)
-            x = x + dt * v.numpy()
-            x_new.assign(x)
-            wp.launch(correction.keep_inside_tank, dim=2, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
-            x = x_new.numpy()
-        return dx, x, v.numpy(), fix.contacts.numpy(), fix.removed.numpy()[correction.REMOVED_SPRING]
+        path, v, c, removed = _drift_against_the_walls(model, x, v0)
+        return dx, path[-1], v, c, removed[correction.REMOVED_SPRING]
 
     dx, _, u_free, _, _ = run(0.0)
     assert u_free[0, 0] == pytest.approx(1000.0 * 0.1 * dx, rel=0.05)  # the stored energy, released
