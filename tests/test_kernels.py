@@ -224,7 +224,7 @@ def _drift_against_the_walls(model, x, v0, steps: int = 60, dt: float = 1.0e-3):
         x_new.assign(x)
         wp.launch(correction.keep_inside_tank, dim=n, inputs=[step, tank, model.params], outputs=[fix], device="cpu")
         x = x_new.numpy()
-        path.append(x)
+        path.append(x.copy())  # numpy() of a CPU array is a view of its memory
     return path, v.numpy(), fix.contacts.numpy(), fix.removed.numpy()
 
 
