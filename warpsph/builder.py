@@ -99,7 +99,11 @@ class ThinPlate:
     width past a free end over which a sight line goes from blocked to clear (``[solver]
     plate_sight_band`` spacings; 0: a hard line)
     (kernels.neighbors.cover: measured, a hard switch there let two particles flanking the end
-    jump towards it in still water)."""
+    jump towards it in still water); tol [m]: how far in past the block's end a hard sight line
+    must cross to be blocked (END_TOL spacings: a plate's ends stand on lattice nodes, so on a
+    lattice the diagonals through an end are sight lines that round-off alone blocked or cleared;
+    a fluid pair and the solid particle standing in for one of them then disagreed, which left a
+    hole in the sums that the shift pulled the particle into: docs/walls.md)."""
 
     baffle: int
     rect: tuple
@@ -108,6 +112,10 @@ class ThinPlate:
     virtual: tuple
     block: tuple
     band: float
+    tol: float
+
+
+END_TOL = 0.01  # [spacings] ThinPlate.tol
 
 
 def thin_plates(case) -> list[ThinPlate]:
@@ -142,7 +150,7 @@ def thin_plates(case) -> list[ThinPlate]:
         if blk[k1] >= (H if axis == 0 else L) - 1e-9 * dx:
             blk[k1] += reach
         out.append(ThinPlate(b, (x0, y0, x1, y1), axis, 0.5 * (lo + hi), tuple(virtual), tuple(blk),
-                              case.solver.plate_sight_band * dx))
+                              case.solver.plate_sight_band * dx, END_TOL * dx))
     return out
 
 

@@ -223,5 +223,5 @@ def _thin_plate(t) -> ThinPlate:
     d = ThinPlate()
     d.axis, d.mid, d.rect = t.axis, t.mid, wp.vec4(*t.rect)
     d.block = wp.vec4(*t.block)
-    d.band = t.band
+    d.band, d.tol = t.band, t.tol
     return d

@@ -126,23 +126,13 @@ def classify_walls(
 
 @wp.func
 def floored_inverse(a: wp.mat22, lam_min: float):
-    """The inverse of the symmetric 2 x 2 ``a`` with its eigenvalues raised to ``lam_min`` at least
-    (so its gain is at most 1 / lam_min in any direction) [-]."""
-    p = a[0, 0]
-    q = 0.5 * (a[0, 1] + a[1, 0])
-    c = a[1, 1]
-    mean = 0.5 * (p + c)
-    disc = wp.sqrt(0.25 * (p - c) * (p - c) + q * q)
-    l1 = mean + disc
-    l2 = mean - disc
-    e1 = wp.vec2(1.0, 0.0)
-    if disc > 1.0e-12:
-        if p >= c:
-            e1 = wp.normalize(wp.vec2(l1 - c, q))
-        else:
-            e1 = wp.normalize(wp.vec2(q, l1 - p))
-    e2 = wp.vec2(-e1[1], e1[0])
-    return wp.outer(e1, e1) / wp.max(l1, lam_min) + wp.outer(e2, e2) / wp.max(l2, lam_min)
+    """The inverse of the 2 x 2 ``a`` with its singular values raised to ``lam_min`` at least (so its
+    gain is at most 1 / lam_min in any direction) [-]: V diag(1 / max(s, lam_min)) U^T of a = U diag(s)
+    V^T, the exact inverse where no singular value is below lam_min. ``a`` need not be symmetric (the
+    moment matrix of a one-sided support is not: beside a thin plate's free end; an inverse of its
+    symmetric part broke the gradient's consistency there, docs/walls.md)."""
+    u, s, v = wp.svd2(a)
+    return v * wp.diag(wp.vec2(1.0 / wp.max(s[0], lam_min), 1.0 / wp.max(s[1], lam_min))) * wp.transpose(u)
 
 
 @wp.kernel

@@ -57,13 +57,15 @@ class ThinPlate:
     mid-line on that axis (a particle below it is on side 0); rect: the plate (x0, y0, x1, y1) [m]
     in the tank frame; block: the plate reaching on into the tank wall it stands on, as deep as
     the dummies go: what sight lines may not cross; band [m]: the width past a free end over
-    which a sight line goes from blocked to clear (cover)."""
+    which a sight line goes from blocked to clear (cover); tol [m]: how far in past an end of the
+    block a hard sight line must cross to be blocked (builder.ThinPlate.tol)."""
 
     axis: int
     mid: float
     rect: wp.vec4
     block: wp.vec4
     band: float
+    tol: float
 
 
 @wp.func
@@ -99,7 +101,7 @@ def cover(a: wp.vec2, b: wp.vec2, pl: ThinPlate):
     u1 = a[al] + t1 * d[al]
     depth = wp.min(wp.max(u0, u1) - pl.block[al], pl.block[al + 2] - wp.min(u0, u1))
     if pl.band <= 0.0:  # the hard sight line
-        if depth >= 0.0:
+        if depth > pl.tol:
             return 1.0
         return 0.0
     z = wp.clamp(depth / pl.band + 1.0, 0.0, 1.0)
