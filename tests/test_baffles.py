@@ -59,6 +59,29 @@ def test_still_water_beside_baffles(wp, t):
     assert int(sim.state.wall_contacts.numpy()[0]) == 0
 
 
+def test_still_water_beside_thin_plates_with_the_wall_spring(wp):
+    """The same two plates of no thickness with the backstop's clip at a quarter spacing and the
+    damped wall spring in its place (with the correction floor and the volume term): the water stays
+    at rest for 1 s and nothing is put back. Measured (CPU): 1.2e-5 m/s; before the floor worked on
+    the singular values and the sight lines through a plate's end were freed of round-off,
+    0.28 m/s (the particles flanking the horizontal plate's end crept to it and jumped)."""
+    from warpsph.simulation import Simulation
+
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+                     baffles=[{"kind": "vertical", "x": 0.4, "height": 0.15, "thickness": 0.0},
+                              {"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": 0.0}],
+                     solver={"wall_clip_distance": 0.25, "wall_spring_frequency": 1000.0, "wall_spring_damping": 3.0,
+                             "correction_floor": 0.6, "volume_relaxation_time": 0.5})
+    sim = Simulation(case, "cpu")
+    x0 = sim.particles()["x"][: sim.model.n_fluid].copy()
+    sim.advance(1.0)
+    d = sim.particles()
+    nf, dx = sim.model.n_fluid, sim.model.dx
+    assert np.linalg.norm(d["v"][:nf], axis=1).max() < 1e-3 * math.sqrt(G * 0.3)
+    assert np.abs(d["x"][:nf] - x0).max() < 0.01 * dx
+    assert int(sim.state.wall_contacts.numpy()[0]) == 0
+
+
 @pytest.mark.parametrize("baffle, key", [
     ({"kind": "vertical", "x": 0.4, "height": 0.5}, "baffles[0]"),
     ({"kind": "horizontal", "side": "left", "y": 0.2, "length": 0.9}, "baffles[0]"),

@@ -424,6 +424,67 @@ def test_wall_term_slows_only_an_approach_within_its_reach(wp):
     assert np.array_equal(np.delete(on, i), np.delete(off, i))
 
 
+def test_correction_floor_is_the_exact_inverse_where_it_does_not_bind(wp):
+    """On a disordered lattice (particles moved up to 0.15 spacings), where none of the moment
+    matrix's singular values is below the floor, the floored correction is its exact inverse (where
+    one is: test_correction_floor_caps_the_gain_in_a_thin_sheet)."""
+    from warpsph.simulation import Simulation
+
+    fluid = [{"min": [0.0, 0.0], "max": [0.8, 0.3]}]
+    sims = [Simulation(make_case(fluid=fluid, solver={"correction_floor": f}), "cpu") for f in (0.6, 0.0)]
+    nf, dx = sims[0].model.n_fluid, sims[0].model.dx
+    x = sims[0].state.x.numpy()
+    x[:nf] += np.random.default_rng(5).uniform(-0.15 * dx, 0.15 * dx, (nf, 2))
+    for sim in sims:
+        sim.state.x.assign(x)
+        sim.solver.find_neighbors(sim.state)
+        sim.solver.compute_geometry(sim.state)
+    b, b0 = (sim.solver.corr.numpy()[:nf] for sim in sims)
+    inner = sims[0].state.row_type.numpy()[:nf] == 0
+    sv = np.array([np.linalg.svd(np.linalg.inv(m), compute_uv=False) for m in b0])
+    keep = inner & (sv.min(axis=1) >= 0.6)
+    assert keep.sum() > 100
+    assert np.allclose(b[keep], b0[keep], atol=1e-5), np.abs(b[keep] - b0[keep]).max()
+
+
+def test_hard_sight_through_a_plates_end_on_the_lattice_is_never_a_hole(wp):
+    """On the lattice a thin plate's end stands on a node, so the diagonal through it joins two fluid
+    particles across the end, and the plate's own particle stands at one of them (standing in for
+    what the plate hides). Moved by round-off, the fluid pair and the stand-in must still be seen
+    as one: their shares add to 1 (measured: a flip of the pair alone, with the stand-in judged along
+    its own line, left a hole the shift pulled a particle into in still water)."""
+    from warpsph.builder import build_particles
+    from warpsph.kernels.neighbors import ThinPlate, sight_share
+    from warpsph.model import Model
+
+    case = make_case(fluid=[{"min": [0.0, 0.0], "max": [0.8, 0.3]}],
+                     baffles=[{"kind": "horizontal", "side": "right", "y": 0.1, "length": 0.2, "thickness": 0.0}])
+    model = Model(case, build_particles(case), "cpu")
+    dx = model.dx
+
+    @wp.kernel
+    def shares(q_i: wp.array(dtype=wp.vec2), q_j: wp.array(dtype=wp.vec2), q_s: wp.vec2, tag_s: int,
+               plates: wp.array(dtype=ThinPlate), fluid: wp.array(dtype=float), stand_in: wp.array(dtype=float)):
+        k = wp.tid()
+        fluid[k] = sight_share(q_i[k], 0, q_j[k], 0, plates)
+        stand_in[k] = sight_share(q_i[k], 0, q_s, tag_s, plates)
+
+    rng = np.random.default_rng(3)
+    m = 2000
+    end = np.array([0.6, 0.1])
+    a = end + [0.5 * dx, 0.5 * dx] + rng.uniform(-1e-6, 1e-6, (m, 2))  # above the plate, its side 1
+    b = end - [0.5 * dx, 0.5 * dx] + rng.uniform(-1e-6, 1e-6, (m, 2))  # below, past the end
+    q_s = wp.vec2(*(end - [0.5 * dx, 0.5 * dx]))  # the plate's side-1 particle at b's lattice site
+    f = wp.zeros(m, dtype=float, device="cpu")
+    g = wp.zeros(m, dtype=float, device="cpu")
+    wp.launch(shares, dim=m, inputs=[wp.array(a.astype(np.float32), dtype=wp.vec2, device="cpu"),
+                                     wp.array(b.astype(np.float32), dtype=wp.vec2, device="cpu"), q_s, 1 + 2 * 0 + 1,
+                                     model.thin_plate_array], outputs=[f, g], device="cpu")
+    total = f.numpy() + g.numpy()
+    assert np.all(total == 1.0), np.unique(total)
+    assert model.thin_plates[0].tol == pytest.approx(0.01 * dx)
+
+
 def test_sight_past_a_thin_plates_free_end_has_no_switch(wp):
     """A particle moving past a thin plate's free end sees a neighbour across the end and the plate's
     own particle at the same place (its side's, standing in for what the plate hides) with shares

@@ -128,9 +128,11 @@ def classify_walls(
 def floored_inverse(a: wp.mat22, lam_min: float):
     """The inverse of the 2 x 2 ``a`` with its singular values raised to ``lam_min`` at least (so its
     gain is at most 1 / lam_min in any direction) [-]: V diag(1 / max(s, lam_min)) U^T of a = U diag(s)
-    V^T, the exact inverse where no singular value is below lam_min. ``a`` need not be symmetric (the
-    moment matrix of a one-sided support is not: beside a thin plate's free end; an inverse of its
-    symmetric part broke the gradient's consistency there, docs/walls.md)."""
+    V^T, the exact inverse where no singular value is below lam_min (for the moment matrix, symmetric
+    and on inner rows positive definite, the singular values are its eigenvalues). An inverse built
+    from the symmetric eigenvectors in closed form, equal to this to 4e-7 on every matrix we drew,
+    still let still water beside thin plates be kicked to 5.6e-3 m/s in two of four runs of 1 s
+    where this keeps it under 1.1e-5 m/s in four of four (docs/walls.md)."""
     u, s, v = wp.svd2(a)
     return v * wp.diag(wp.vec2(1.0 / wp.max(s[0], lam_min), 1.0 / wp.max(s[1], lam_min))) * wp.transpose(u)
 
