@@ -77,7 +77,7 @@ def cover(a: wp.vec2, b: wp.vec2, pl: ThinPlate):
     reaches in along the plate. The plate stays whole up to its end (centred on the end, the band
     let a particle of the sloshing run through a plate of no thickness just below its top); its
     shadow fades over a band past it. Touching the slab only where the segment starts (a probe on
-    a face) is no cover."""
+    a face) is no cover. A band of 0 (the hard line): 1 where the depth exceeds tol, else 0."""
     ax = pl.axis
     al = 1 - ax
     lo = pl.block[ax]
