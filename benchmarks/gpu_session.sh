@@ -28,6 +28,7 @@
 # (benchmarks/random_batch.py), one record line each in random_batch.jsonl.
 # `cases` (CASES_S, default 450 s): CASES_LIST random cases of seed CASES_SEED side by side, CASES_SET laid over each.
 # `front` (FRONT_S, default 300 s): the dam-break front at a/40, a/80, a/160 and cfl 0.4, 0.2, 0.1.
+# `slosh` (SLOSH_S, default 500 s): the runs SLOSH_RUNS names ("name|--set k=v ...;name2|..."), SLOSH_JOBS at a time, resumable.
 # `4m` (about 3 minutes): the 4M step with a smooth start, and with the impulsive start and ten wall
 # rounds (docs/walls.md: three rounds let the walls run ahead of the fluid at 0.33 mm).
 # A dry run on the CPU at small sizes: bash benchmarks/gpu_session.sh run cpu /tmp/dry small
@@ -133,6 +134,26 @@ elif [ "$mode" = check ]; then
   (cd "$R/.devnew" && timeout "${CHECK_S:-150}" python3 -m benchmarks.cuda_check --out "$O/cuda_check.json" \
      --reference "$R/benchmarks/results/cuda_check_cpu_reference.json") > "$O/cuda_check_log.txt" 2>&1
   echo "rc=$?" >> "$O/cuda_check_log.txt"
+elif [ "$mode" = slosh ]; then
+  # SLOSH_RUNS: "name|--set a=b --set c=d;name2|..." runs of SLOSH_CASE (cases/sloshing.toml), each a
+  # `warpsph run` with a checkpoint every period, SLOSH_JOBS (default 4) at a time: more share the card
+  # so thinly that none finishes (the fifteenth lease: 19 at once, 16-23 steps a second each). Each
+  # call resumes what the last one cut (runs in /tmp/slosh); SLOSH_S (default 500) seconds a call.
+  W=/tmp/slosh; mkdir -p $W; L=${SLOSH_S:-500}
+  IFS=';' read -ra specs <<< "${SLOSH_RUNS:-shipped|}"
+  for spec in "${specs[@]}"; do
+    name=${spec%%|*}; sets=${spec#*|}
+    while [ "$(jobs -rp | wc -l)" -ge "${SLOSH_JOBS:-4}" ]; do sleep 5; done
+    if [ -f $W/$name/checkpoint.npz ] && ! grep -q '"status": "\(completed\|unstable\)"' $W/$name/summary.json 2>/dev/null; then
+      (cd "$R/.devnew" && timeout -s INT -k 40 $L python3 -m warpsph run --resume $W/$name --device "$DEV" --quiet \
+         --checkpoint-interval 1.404 >> $W/$name.log 2>&1; echo "rc=$?" >> $W/$name.log) &
+    elif [ ! -d $W/$name ]; then
+      (cd "$R/.devnew" && timeout -s INT -k 40 $L python3 -m warpsph run "${SLOSH_CASE:-cases/sloshing.toml}" --device "$DEV" \
+         --quiet --checkpoint-interval 1.404 --out $W/$name --set output.walls=false $sets > $W/$name.log 2>&1; echo "rc=$?" >> $W/$name.log) &
+    fi
+  done
+  wait
+  tar czf "$O/slosh.tgz" --exclude=snapshots --exclude='*.npz' -C /tmp slosh
 elif [ "$mode" = more ]; then
   run5mm 100
   viewer 150
