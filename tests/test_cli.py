@@ -127,6 +127,24 @@ def test_guard_stops_run_with_exit_3(tiny, tmp_path):
     assert rows[0].startswith("t,") and len(rows) >= 2  # what was written before the stop is kept
 
 
+def test_a_run_faster_than_its_line_completes_with_a_warning(tiny, tmp_path):
+    """guards.speed_warning: a run whose water went faster than k sqrt(2 g H) ends as completed, but
+    its summary and closing line say so. The tiny column falls at up to about 0.5 m/s in 0.05 s: over
+    0.01 sqrt(2 g H) = 0.024 m/s, under the default 2 sqrt(2 g H) = 4.9 m/s."""
+    out = tmp_path / "out"
+    r = run_cli("run", str(tiny), "--device", "cpu", "--out", str(out), "--quiet", "--set", "guards.speed_warning=0.01")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "completed" and 0.05 < s["max_speed_peak"] < 2.0, s["max_speed_peak"]
+    assert len(s["warnings"]) == 1 and "guards.speed_warning" in s["warnings"][0], s["warnings"]
+    said = r.stderr.strip().splitlines()
+    assert len(said) == 2 and said[1].startswith("warpsph: warning: the fluid reached"), r.stderr
+    out2 = tmp_path / "out2"
+    r = run_cli("run", str(tiny), "--device", "cpu", "--out", str(out2), "--quiet")
+    assert r.returncode == 0 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert json.loads((out2 / "summary.json").read_text())["warnings"] == []
+
+
 def test_check_prints_counts(tiny):
     r = run_cli("check", str(tiny))
     assert r.returncode == 0 and "48 fluid" in r.stdout

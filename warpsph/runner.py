@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from . import __version__
-from .config import Case, dump_toml, effective_snapshot_interval
+from .config import Case, dump_toml, effective_snapshot_interval, speed_warnings
 from .io.checkpoint import load_checkpoint, save_checkpoint
 from .io.outputs import ProbeWriter, SnapshotSeries, write_json_atomic
 from .simulation import CHUNK, RestartRequested, Simulation, Unstable  # noqa: F401 (re-exported)
@@ -184,6 +184,8 @@ class Run:
         wall = time.perf_counter() - self._t_start
         print(f"warpsph: {status}, t = {self.sim.state.t:.4g} s in {wall:.1f} s; outputs in {self.out_dir}: "
               + ", ".join(files), file=sys.stderr, flush=True)
+        for w in speed_warnings(self.case, self.sim.max_speed_peak):
+            print(f"warpsph: warning: {w}", file=sys.stderr, flush=True)
 
     def _dump(self):
         """State of a failed run, for inspection: dump.npz (NaN kept as they are)."""
@@ -200,6 +202,9 @@ class Run:
             "source": self.source,
             "status": status,
             "diagnosis": sim.diagnosis,
+            # what the run should be read with (guards.speed_warning): a run can end, yet not well
+            "warnings": speed_warnings(self.case, sim.max_speed_peak),
+            "max_speed_peak": sim.max_speed_peak,  # [m/s] the largest max speed a guard check read
             "device": str(sim.device),
             "device_name": sim.device.name,
             "particles": {"fluid": m.n_fluid, "wall": m.n_wall, "dummy": m.n_dummy},

@@ -245,6 +245,7 @@ class Output(_Table):
 class Guards(_Table):
     """[guards]: conditions that stop a diverging run."""
     max_speed: Annotated[float, Meta(ge=0, description="stop above this speed [m/s]; 0 = 10 sqrt(2 g H_tank)")] = 0.0
+    speed_warning: Annotated[float, Meta(ge=0, description="warn (`summary.json` `warnings`, the closing line) when the fluid ran faster than this many sqrt(2 g H_tank), the speed of a fall from the lid, at any guard check; 0 = off. 2, the stability map's line: a run can go on to its end with the water thrown about at several times any speed the flow has (the sloshing case at cfl 0.1 with the full correction: 10-15 m/s in a tank of 0.6 m, under the speed guard's 34 m/s; `docs/time_step.md`) and read as completed")] = 2.0
     max_outside_fraction: Annotated[float, Meta(ge=0, description="fraction of fluid allowed outside the tank")] = 0.0
     max_unconverged_steps: Annotated[int, Meta(ge=1, description="stop after this many steps in a row whose pressure solve did not converge")] = 20
     max_collapsed_fraction: Annotated[float, Meta(ge=0, le=1, description="stop when more than this share of the fluid has a neighbour nearer than dx/4 (clustering)")] = 0.02
@@ -312,12 +313,28 @@ def fluid_top(case: Case) -> float:
     return max(b.max[1] for b in case.fluid)
 
 
+def fall_speed(case: Case) -> float:
+    """[m/s] sqrt(2 |g| H), H the tank's height: the speed of a fall from the lid (0 if g = 0)."""
+    return math.sqrt(2.0 * math.hypot(*case.fluid_properties.gravity) * case.tank.height)
+
+
 def effective_max_speed(case: Case) -> float:
     """[m/s] guards.max_speed, or 10*sqrt(2|g|H) when it is 0 (inf if g = 0)."""
     if case.guards.max_speed > 0:
         return case.guards.max_speed
-    g = math.hypot(*case.fluid_properties.gravity)
-    return 10.0 * math.sqrt(2.0 * g * case.tank.height) if g > 0 else math.inf
+    v = fall_speed(case)
+    return 10.0 * v if v > 0 else math.inf
+
+
+def speed_warnings(case: Case, peak_speed: float) -> list[str]:
+    """The warnings of a run whose fluid reached peak_speed [m/s] (guards.speed_warning; none when off
+    or when g = 0)."""
+    k, v = case.guards.speed_warning, fall_speed(case)
+    if k <= 0 or v <= 0 or not peak_speed > k * v:
+        return []
+    return [f"the fluid reached {peak_speed:.3g} m/s, over {k:g} sqrt(2 g H) = {k * v:.3g} m/s "
+            f"(guards.speed_warning): water thrown about faster than a fall from the lid; read the "
+            "results with care (docs/time_step.md)"]
 
 
 SNAPSHOTS_A_RUN = 100  # the default cadence of snapshots: about this many a run

@@ -64,6 +64,7 @@ class Simulation:
         self.max_speed_guard = effective_max_speed(case)
         self.g_mag = math.hypot(*m.gravity)
         self.max_speed = 0.0
+        self.max_speed_peak = 0.0  # the largest max_speed any guard check read [m/s]
         self.dt = 0.0
         self.ppe_iterations: list[int] = []
         self.unconverged_run = 0
@@ -163,6 +164,7 @@ class Simulation:
         """Read the reduced fluid statistics and stop the run on a failed guard (guards.check)."""
         st = guards.check(self)
         self.max_speed = st["max_speed"]
+        self.max_speed_peak = max(self.max_speed_peak, self.max_speed)
         return st
 
     def _trip(self, why: str, what: str = ""):
@@ -215,7 +217,7 @@ class Simulation:
         arrays = {"x": s.x.numpy(), "v": s.v.numpy(), "p": s.p.numpy(),
                   "ppe_iterations": np.asarray(self.ppe_iterations, dtype=np.int64)}
         scalars = {"t": s.t, "step": s.step, "dt": self.dt, "max_speed": self.max_speed,
-                   "unconverged_run": self.unconverged_run,
+                   "max_speed_peak": self.max_speed_peak, "unconverged_run": self.unconverged_run,
                    **self._crutch_scalars(),
                    **{f"volume_{k}": v for k, v in self.volume.reference().items()},
                    **{f"volume_worst_{k}": v for k, v in self.volume_worst.items()}}
@@ -236,6 +238,7 @@ class Simulation:
         s.p.assign(arrays["p"])
         s.t, s.step = float(scalars["t"]), int(scalars["step"])
         self.dt, self.max_speed = float(scalars["dt"]), float(scalars["max_speed"])
+        self.max_speed_peak = float(scalars.get("max_speed_peak", self.max_speed))
         self.unconverged_run = int(scalars["unconverged_run"])
         self.ppe_iterations = [int(i) for i in arrays["ppe_iterations"]]
         readback.restore_crutch_counts(s, scalars)
