@@ -73,7 +73,8 @@ def run_one(path: str, cfl: float, dt_max: float | None, end: float | None, devi
             "contacts_per_1000": s.get("wall_contacts_per_1000_particle_steps"),
             "clips_per_1000": s.get("wall_clips_per_1000_particle_steps"),
             "area_drift_max": vol.get("area_drift_max"), "level_drift_max": vol.get("level_drift_max"),
-            "ppe_iterations_mean": s.get("ppe_iterations_mean"), "wall_s": s.get("wall_time_s")}
+            "ppe_iterations_mean": s.get("ppe_iterations_mean"), "wall_s": s.get("wall_time_s"),
+            "max_speed_peak": s.get("max_speed_peak"), "warnings": s.get("warnings", [])}
 
 
 def key(r: dict) -> tuple:
