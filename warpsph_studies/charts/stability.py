@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-from warpsph.config import load_case
+from warpsph.config import Guards, load_case
 from . import metrics, runs
 from .pool import Spec, repo_path
 
@@ -58,7 +58,8 @@ N_SNAPSHOTS = 30  # particle snapshots a run writes (for the measures over time)
 
 # A completed run is "degraded" when one of these is exceeded (docs/stability.md gives the reasons)
 LIMITS = {
-    "speed": 2.0,              # max speed / sqrt(2 g H), H the tank's height (free fall from the top)
+    "speed": Guards().speed_warning,  # max speed / sqrt(2 g H), H the tank's height (free fall from the
+                               # top): 2, the line a run's own warning uses (guards.speed_warning)
     "clustering": 0.01,        # share of fluid particles with a neighbour nearer than dx/2, final state
     "voids": 0.01,             # void area / fluid area, final state
     "pressure_noise": 0.05,    # particle-to-particle pressure jitter / (rho g h), final state
