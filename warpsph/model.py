@@ -135,7 +135,6 @@ class Model:
         prm.correction_floor = s.correction_floor
         prm.symmetric_laplacian = 1 if s.pressure == "cg" else 0
         prm.divergence_relaxation = s.divergence_relaxation
-        prm.divergence_time = s.divergence_relaxation_time
         prm.density_rate = 1.0 / s.density_relaxation_time if s.density_relaxation_time > 0 else 0.0
         prm.volume_rate = 1.0 / s.volume_relaxation_time if s.volume_relaxation_time > 0 else 0.0
         prm.wall_damping = s.wall_damping

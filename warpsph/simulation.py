@@ -88,10 +88,13 @@ class Simulation:
             limits["wall_spring"] = 1.0 / c.solver.wall_spring_frequency
         return limits
 
-    def _next_dt(self) -> float:
-        # allow for speed growing by |g| dt per step over the coming chunk
-        v = self.max_speed + self.g_mag * CHUNK * self.dt
-        return min(self.time_step_limits(v).values())
+    def chunk_speed(self) -> float:
+        """[m/s] the speed the coming chunk's step is taken from: the last measured max speed, allowing
+        for it to grow by |g| dt a step over the chunk."""
+        return self.max_speed + self.g_mag * CHUNK * self.dt
+
+    def _next_dt(self, speed: float | None = None) -> float:
+        return min(self.time_step_limits(self.chunk_speed() if speed is None else speed).values())
 
     # -- stepping ----------------------------------------------------------------------------
     def advance(self, t_target: float, on_chunk=None, on_step=None) -> None:
@@ -99,7 +102,8 @@ class Simulation:
         on_chunk(sim) is called after each chunk of steps, on_step(sim) after each step."""
         s = self.state
         while t_target - s.t > 1e-9 * max(1.0, t_target):
-            dt = self._next_dt()
+            v = self.chunk_speed()
+            dt = self._next_dt(v)
             remaining = t_target - s.t
             n = max(1, math.ceil(remaining / dt - 1e-9))
             last = n <= CHUNK
@@ -108,6 +112,7 @@ class Simulation:
             else:
                 n = CHUNK
             self.dt = dt
+            self._feed_divergence_time(v)
             tank, t = None, s.t
             if self.motion.moving:  # the tank at the end of each step, t accumulated as the steps do
                 tank = []
@@ -176,6 +181,24 @@ class Simulation:
         self.solver.build_grid(self.state)
         offset = (self.tank_offset(), 0.0)
         return {name: float(v) for name, v in zip(self.probes.names, self.probes.sample(self.state, self.solver, offset))}
+
+    def divergence_time(self, speed: float | None = None) -> float:
+        """[s] the time the leftover divergence is removed over at this speed [m/s] (default: the
+        speed the coming chunk's step is taken from): ``divergence_relaxation_time``, at most
+        ``divergence_relaxation_cfl`` dx / speed when that is on (0: no time, the share alone)."""
+        s = self.case.solver
+        tau = s.divergence_relaxation_time
+        if s.divergence_relaxation_cfl > 0.0 and tau > 0.0:
+            v = self.chunk_speed() if speed is None else speed
+            v_ref = max(v, 0.1 * math.sqrt(self.g_mag * self.model.dx), 1e-6)  # as time_step_limits
+            tau = min(tau, s.divergence_relaxation_cfl * self.model.dx / v_ref)
+        return tau
+
+    def _feed_divergence_time(self, speed: float) -> None:
+        """The chunk's divergence time written to the solver's device scalar (a host write a chunk,
+        and only when `divergence_relaxation_cfl` ties it to the speed)."""
+        if self.case.solver.divergence_relaxation_cfl > 0.0:
+            self.solver.divergence_time.fill_(self.divergence_time(speed))
 
     def _feed_volume_term(self) -> None:
         """The volume term's input (``[solver] volume_relaxation_time``): the area drift now, written to

@@ -42,7 +42,6 @@ class SPHParams:
     correction_floor: float  # inner rows: B_i inverts -M_i with its eigenvalues floored at this [-]
     symmetric_laplacian: int  # 1: pair-averaged B in the PPE (SPD, for CG), 0: the paper's B_i form
     divergence_relaxation: float  # share of div V^n the PPE removes in one step (1: all, the paper) [-]
-    divergence_time: float  # [s] > 0: the share a step removes is min(1, dt / divergence_time) instead
     density_rate: float  # 1 / tau of the density-invariant source term [1/s] (0: off)
     volume_rate: float  # 1 / tau of the volume term [1/s] (0: off)
     wall_damping: float  # kappa of the PPE's wall term [-] (0: off)
@@ -102,6 +101,7 @@ class StepInputs:
     tank_offset: wp.array(dtype=wp.vec2)  # the tank's displacement [m], (1,)
     wall_velocity: wp.array(dtype=wp.vec2)  # the walls' velocity in the solve frame [m/s], (1,)
     volume_error: wp.array(dtype=float)  # the fluid's area drift A / A_0 - 1 [-] (the volume term), (1,)
+    divergence_time: wp.array(dtype=float)  # [s] > 0: a step removes at most dt / it of div V^n, (1,)
 
 
 def particles_struct(x, v, p, kind, row_type, dummy_wall=None, corr=None, wet=None) -> Particles:

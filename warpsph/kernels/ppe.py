@@ -139,8 +139,9 @@ def assemble_ppe(
     # divergence_time over that time (dt / time a step): a full correction at a small step gives
     # an inner row among surface rows a pressure rho div / dt, a kick a step whatever dt
     gamma = params.divergence_relaxation
-    if params.divergence_time > 0.0:
-        gamma = wp.min(gamma, dt[0] / params.divergence_time)
+    tau = step.divergence_time[0]
+    if tau > 0.0:
+        gamma = wp.min(gamma, dt[0] / tau)
     rhs = -params.rho * (div - (1.0 - gamma) * div_old) / dt[0] + params.rho * wp.dot(c_i, step.wall_force[0])
     # density-invariant term (Shao & Lo 2003 in the mixed form of Asai et al. 2012): where the
     # particles have spread (s_i below a full lattice's) the source draws them in, over the time

@@ -66,6 +66,9 @@ class ISPHSolver:
         g = wp.vec2(*m.gravity)
         self.body_force = wp.array([g], dtype=wp.vec2, device=d)
         self.volume_error = wp.zeros(1, dtype=float, device=d)  # written between chunks (Simulation)
+        # the time the leftover divergence is removed over [s]: the case's `divergence_relaxation_time`
+        # until Simulation writes the chunk's (bounded by `divergence_relaxation_cfl`) between chunks
+        self.divergence_time = wp.array([cs.divergence_relaxation_time], dtype=float, device=d)
         self.stats = wp.zeros(diagnostics.N_STATS, dtype=float, device=d)  # solver/readback.py
         self.boundary_x0 = wp.array(model.rest_positions()[m.n_fluid:], dtype=wp.vec2, device=d)
         thin = {t.baffle for t in model.thin_plates}
@@ -118,7 +121,7 @@ class ISPHSolver:
             st = StepInputs()
             st.dt, st.body_force, st.wall_force = self.dt, self.body_force, s.wall_force
             st.tank_offset, st.wall_velocity = s.tank_offset, s.wall_velocity
-            st.volume_error = self.volume_error
+            st.volume_error, st.divergence_time = self.volume_error, self.divergence_time
             pa = particles_struct(s.x, s.v, s.p, m.kind, s.row_type, m.dummy_wall, self.corr, self.wet)
             fix = correction.Backstop()
             fix.x_new, fix.v, fix.row_type, fix.contacts = self.x_new, s.v, s.row_type, s.wall_contacts
