@@ -172,3 +172,26 @@ def test_a_share_a_step_and_the_time_together_take_the_smaller(wp):
         np.testing.assert_allclose(both, alone, rtol=1e-5, atol=1e-6 * np.abs(alone).max())
     assert np.abs(_rhs_with(2e-5, divergence_relaxation_time=0.0)
                   - _rhs_with(2e-5)).max() > 1e-3 * np.abs(_rhs_with(2e-5)).max()  # the default time acts there
+
+
+def test_divergence_relaxation_cfl_ties_the_time_to_the_speed_each_chunk(wp):
+    """`divergence_relaxation_cfl` c: the time is min(`divergence_relaxation_time`, c dx / speed), the
+    speed the chunk's step is taken from, and it is what the solver's device scalar holds through each
+    chunk of a falling column (the speed grows, so the time must fall below the cap: the check can fail
+    if the chunk's value is not written)."""
+    from warpsph.simulation import Simulation
+
+    sim = Simulation(make_case(fluid=[DAM], solver={"divergence_relaxation_time": 1e-2,
+                                                    "divergence_relaxation_cfl": 0.2}), "cpu")
+    dx = sim.model.dx
+    assert sim.divergence_time(0.01) == pytest.approx(1e-2)  # slow: the cap
+    assert sim.divergence_time(4.0) == pytest.approx(0.2 * dx / 4.0)
+    seen, expected = [], [sim.divergence_time()]
+
+    def on_chunk(s):
+        seen.append(float(s.solver.divergence_time.numpy()[0]))
+        expected.append(s.divergence_time())  # the next chunk's
+
+    sim.advance(0.25, on_chunk=on_chunk)
+    np.testing.assert_allclose(seen, expected[:-1], rtol=1e-6)
+    assert seen[0] == pytest.approx(1e-2) and min(seen) < 0.5e-2, seen  # the column's speed halved it
