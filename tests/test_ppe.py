@@ -186,12 +186,15 @@ def test_divergence_relaxation_cfl_ties_the_time_to_the_speed_each_chunk(wp):
     dx = sim.model.dx
     assert sim.divergence_time(0.01) == pytest.approx(1e-2)  # slow: the cap
     assert sim.divergence_time(4.0) == pytest.approx(0.2 * dx / 4.0)
-    seen, expected = [], [sim.divergence_time()]
+    seen, expected = [], []
+    nxt = [(sim.divergence_time(), sim._next_dt())]  # the coming chunk's time and full step
 
     def on_chunk(s):
+        tau, full = nxt[-1]
         seen.append(float(s.solver.divergence_time.numpy()[0]))
-        expected.append(s.divergence_time())  # the next chunk's
+        expected.append(tau * s.dt / full)  # the chunk cut to land on the end time: scaled with its step
+        nxt.append((s.divergence_time(), s._next_dt()))
 
     sim.advance(0.25, on_chunk=on_chunk)
-    np.testing.assert_allclose(seen, expected[:-1], rtol=1e-6)
+    np.testing.assert_allclose(seen, expected, rtol=1e-5)
     assert seen[0] == pytest.approx(1e-2) and min(seen) < 0.5e-2, seen  # the column's speed halved it

@@ -103,7 +103,7 @@ class Simulation:
         s = self.state
         while t_target - s.t > 1e-9 * max(1.0, t_target):
             v = self.chunk_speed()
-            dt = self._next_dt(v)
+            dt = nominal = self._next_dt(v)
             remaining = t_target - s.t
             n = max(1, math.ceil(remaining / dt - 1e-9))
             last = n <= CHUNK
@@ -112,7 +112,7 @@ class Simulation:
             else:
                 n = CHUNK
             self.dt = dt
-            self._feed_divergence_time(v)
+            self._feed_divergence_time(v, dt / nominal)
             tank, t = None, s.t
             if self.motion.moving:  # the tank at the end of each step, t accumulated as the steps do
                 tank = []
@@ -194,11 +194,14 @@ class Simulation:
             tau = min(tau, s.divergence_relaxation_cfl * self.model.dx / v_ref)
         return tau
 
-    def _feed_divergence_time(self, speed: float) -> None:
-        """The chunk's divergence time written to the solver's device scalar (a host write a chunk,
-        and only when `divergence_relaxation_cfl` ties it to the speed)."""
-        if self.case.solver.divergence_relaxation_cfl > 0.0:
-            self.solver.divergence_time.fill_(self.divergence_time(speed))
+    def _feed_divergence_time(self, speed: float, shortened: float = 1.0) -> None:
+        """The chunk's divergence time written to the solver's device scalar (a host write a chunk).
+        shortened: the chunk's step over the step its limits give (below 1 for the chunk cut to land
+        on an output time): the time is scaled with it, so those steps remove the share the full step
+        would (landing on an output time changes no step's share; at the default step: all of it)."""
+        tau = self.divergence_time(speed)
+        if tau > 0.0:
+            self.solver.divergence_time.fill_(tau * shortened)
 
     def _feed_volume_term(self) -> None:
         """The volume term's input (``[solver] volume_relaxation_time``): the area drift now, written to
