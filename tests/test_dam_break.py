@@ -47,8 +47,8 @@ def _front(cfl: float, t_end: float):
     return ts * np.sqrt(2 * G / A), np.array(fronts) / A
 
 
-@pytest.mark.xfail(strict=True, reason="the water's edge moves ahead as dt falls (a/40: T = 2.32 at 2.99 a, "
-                   "cfl 0.4; 3.18 a, cfl 0.1): docs/time_step.md")
+@pytest.mark.xfail(strict=True, reason="the water's edge moves ahead as dt falls (a/40: T = 1.935 at 2.479 a, "
+                   "cfl 0.4; 2.626 a, cfl 0.1, +5.9 %): docs/time_step.md")
 def test_front_converges_as_the_time_step_falls(wp):
     ref = _ko()
     sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)
@@ -64,8 +64,9 @@ def test_the_dam_break_runs_through_the_impact_at_the_smallest_cfl(wp):
     """cfl 0.05 (the smallest the projection issue asks for), a/40, past the right wall's impact at
     t = 0.26 s: with the full correction at every step the run stopped on the speed guard at t = 0.270 s
     (inner rows among the sheets' surface particles meet the sheets' convergence as a pressure
-    rho div / dt: a kick a step whatever dt, docs/time_step.md); `divergence_relaxation_time` (0.1 ms)
-    bounds it. About 3 minutes on a CPU core."""
+    rho div / dt: a kick a step whatever dt, docs/time_step.md); `divergence_relaxation_time` with
+    `divergence_relaxation_cfl` (the leftover removed over the default cfl's step) bounds it. About 3
+    minutes on a CPU core."""
     from warpsph.config import load_case
     from warpsph.simulation import Simulation
 

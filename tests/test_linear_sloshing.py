@@ -143,14 +143,16 @@ def test_free_standing_wave_six_periods(wp):
     assert r["period_fit"] == pytest.approx(r["period_theory"], rel=0.02)
 
 
-@pytest.mark.xfail(strict=True, reason="solver: at dt_max 0.5 ms the wave holds four periods and breaks in the "
-                   "fifth (half-swing 5.1-5.3 mm, then 28.6 and 51.9 mm; with gravity x 1.0001 and x 1.0002 "
-                   "the same): the wall clip at dx/2 acts once a step (docs/walls.md, 2026-12-23; with "
-                   "`shifting_model = \"rate\"` it holds five and breaks in the sixth)")
 def test_free_standing_wave_half_step(wp):
     """The six-period wave's first five periods at half the step: a smaller step must not break what
     the default step runs. Each period's half peak-to-peak swing at the gauge stays within 10 % of the
-    first period's (viscosity takes 2 % over the five)."""
+    first period's (viscosity takes 2 % over the five).
+
+    With the full correction every step (the leftover divergence over 0.1 ms, the defaults until
+    2026-12-24) the wave held four periods and broke in the fifth (half-swing 5.1-5.3 mm, then 28.6
+    and 51.9 mm; with gravity x 1.0001 and x 1.0002 the same). Removed over the default cfl's step
+    (`divergence_relaxation_time` 1 ms, `divergence_relaxation_cfl` 0.2): 5.17, 5.11, 5.21, 5.23,
+    5.43 mm, and 5.165-5.424 / 5.165-5.427 mm with gravity x 1.0001 / x 1.0002 (CPU, docs/time_step.md)."""
     r = free_wave(0.01, 0.005, periods=5.0, dt_max=5e-4)
     assert not r["stopped"], r["stopped"]
     t, eta, period = np.array(r["t"]), np.array(r["eta"]), r["period_theory"]

@@ -164,7 +164,7 @@ def test_divergence_relaxation_time_is_a_share_per_step_of_dt_over_time(wp):
 
 
 def test_a_share_a_step_and_the_time_together_take_the_smaller(wp):
-    """With `divergence_relaxation` below 1 and `divergence_relaxation_time` on (its default 0.1 ms),
+    """With `divergence_relaxation` below 1 and `divergence_relaxation_time` on (0.1 ms here),
     a step removes the smaller of the share and dt / time: the share at 1 ms, dt / time at 20 us."""
     for dt, share in ((1e-3, 0.3), (2e-5, 0.2)):
         both = _rhs_with(dt, divergence_relaxation=0.3, divergence_relaxation_time=1e-4)
