@@ -192,9 +192,14 @@ def test_divergence_relaxation_cfl_ties_the_time_to_the_speed_each_chunk(wp):
     def on_chunk(s):
         tau, full = nxt[-1]
         seen.append(float(s.solver.divergence_time.numpy()[0]))
-        expected.append(tau * s.dt / full)  # the chunk cut to land on the end time: scaled with its step
+        expected.append(tau * s.dt / full if full < tau else 0.0)  # a cut chunk: scaled with its step
         nxt.append((s.divergence_time(), s._next_dt()))
 
     sim.advance(0.25, on_chunk=on_chunk)
     np.testing.assert_allclose(seen, expected, rtol=1e-5)
     assert seen[0] == pytest.approx(1e-2) and min(seen) < 0.5e-2, seen  # the column's speed halved it
+    # the defaults (1 ms, cfl 0.2 = time.cfl's): every step the full correction, no time at all
+    sim = Simulation(make_case(fluid=[DAM]), "cpu")
+    seen.clear()
+    sim.advance(0.25, on_chunk=lambda s: seen.append(float(s.solver.divergence_time.numpy()[0])))
+    assert seen and max(seen) == 0.0, seen

@@ -112,7 +112,7 @@ class Simulation:
             else:
                 n = CHUNK
             self.dt = dt
-            self._feed_divergence_time(v, dt / nominal)
+            self._feed_divergence_time(v, dt, nominal)
             tank, t = None, s.t
             if self.motion.moving:  # the tank at the end of each step, t accumulated as the steps do
                 tank = []
@@ -194,14 +194,18 @@ class Simulation:
             tau = min(tau, s.divergence_relaxation_cfl * self.model.dx / v_ref)
         return tau
 
-    def _feed_divergence_time(self, speed: float, shortened: float = 1.0) -> None:
-        """The chunk's divergence time written to the solver's device scalar (a host write a chunk).
-        shortened: the chunk's step over the step its limits give (below 1 for the chunk cut to land
-        on an output time): the time is scaled with it, so those steps remove the share the full step
-        would (landing on an output time changes no step's share; at the default step: all of it)."""
+    def _feed_divergence_time(self, speed: float, dt: float, full: float) -> None:
+        """The chunk's divergence time [s] written to the solver's device scalar (a host write a chunk).
+        dt: the chunk's step [s]; full: the step its limits give [s] (dt is shorter for the chunk cut
+        to land on an output time). The time is scaled with dt / full, so those steps remove the share
+        the full step would: landing on an output time changes no step's share. Where the full step
+        is at least the time, 0 goes in (the full correction, as with no time, not a share rounded
+        to 0.99999994)."""
         tau = self.divergence_time(speed)
-        if tau > 0.0:
-            self.solver.divergence_time.fill_(tau * shortened)
+        if tau > 0.0 and full < tau * (1.0 - 1e-6):
+            self.solver.divergence_time.fill_(tau * dt / full)
+        else:
+            self.solver.divergence_time.zero_()
 
     def _feed_volume_term(self) -> None:
         """The volume term's input (``[solver] volume_relaxation_time``): the area drift now, written to

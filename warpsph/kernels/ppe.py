@@ -136,8 +136,9 @@ def assemble_ppe(
     system.div_v[i] = div
     # the divergence V^n still has (the projection is approximate) is removed at the share
     # divergence_relaxation a step (1: the paper's full correction), and at steps shorter than
-    # divergence_time over that time (dt / time a step): a full correction at a small step gives
-    # an inner row among surface rows a pressure rho div / dt, a kick a step whatever dt
+    # step.divergence_time over that time (dt / time a step; the Simulation writes the time each
+    # chunk, at most the default cfl's step): a full correction at a small step gives an inner row
+    # among surface rows a pressure rho div / dt, a kick a step whatever dt
     gamma = params.divergence_relaxation
     tau = step.divergence_time[0]
     if tau > 0.0:

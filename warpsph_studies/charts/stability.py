@@ -2,7 +2,7 @@
 measures of each run and its outcome. No Warp here (the runs are ``warpsph run`` processes).
 
 The variants change one factor at a time around each case's own settings (not the full factorial):
-the time step (time.cfl, and a larger cap time.dt_max), shifting off (and the paper's shifting
+the time step (time.cfl 0.05-0.5, time.dt_max 0.25 and 2 ms), shifting off (and the paper's shifting
 without pair collisions), kernel correction off, laminar or SPS, and the free-surface threshold. A variant equal to the case's own setting is not run
 again (its cell reads "= default").
 """
@@ -40,9 +40,13 @@ def _variant(column: str, *settings) -> tuple[str, list[str], list[tuple]]:
 
 VARIANTS = [
     ("default", [], []),
+    # the step over the projection issue's range (cfl 0.05-0.5, dt_max 0.1-2 ms)
+    _variant("cfl 0.05", ("time.cfl", 0.05)),
+    _variant("cfl 0.1", ("time.cfl", 0.1)),
     _variant("cfl 0.2", ("time.cfl", 0.2)),
+    _variant("cfl 0.4", ("time.cfl", 0.4)),
     _variant("cfl 0.5", ("time.cfl", 0.5)),
-    _variant("cfl 1", ("time.cfl", 1.0)),
+    _variant("dt_max 0.25 ms", ("time.dt_max", 0.00025)),
     _variant("dt_max 2 ms", ("time.dt_max", 0.002)),
     _variant("no shifting", ("solver.shifting", 0.0)),
     # the paper's shifting (eps 0.05) without pair collisions: the defaults before the Fickian shift

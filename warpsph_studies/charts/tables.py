@@ -107,7 +107,7 @@ def stability_page(records: list[dict], layout: dict, png: str, regenerate: str,
            "Cases: " + "; ".join(sizes) + ".", "",
            f"![stability map]({os.path.basename(png)})", "",
            "The variants change one factor at a time around each case's own settings (the case file's), not "
-           "the full factorial: the time step (`time.cfl`; `time.dt_max` 2 ms, twice the usual cap), "
+           "the full factorial: the time step (`time.cfl` from 0.05 to 0.5; `time.dt_max` a quarter and twice the usual 1 ms), "
            "`solver.shifting = 0`, the paper's shifting without pair collisions (\"paper shifting\": "
            "`shifting_model = \"paper\"`, `shifting = 0.05`, `collision_distance = 0`), "
            "`solver.kernel_correction = false`, laminar or SPS "
