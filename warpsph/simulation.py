@@ -74,8 +74,7 @@ class Simulation:
     def time_step_limits(self, speed: float | None = None) -> dict:
         """Time-step limits [s] for a speed [m/s] (default: the last measured max speed)."""
         c, m = self.case, self.model
-        v = self.max_speed if speed is None else speed
-        v_ref = max(v, 0.1 * math.sqrt(self.g_mag * m.dx), 1e-6)
+        v_ref = self._reference_speed(self.max_speed if speed is None else speed)
         nu = c.fluid_properties.viscosity
         if c.solver.turbulence == "sps":  # nu_t <= (cs dx)^2 |S| with |S| ~ 2 v / dx
             nu += (c.solver.smagorinsky_constant**2) * m.dx * 2.0 * v_ref
@@ -87,6 +86,10 @@ class Simulation:
         if c.solver.wall_spring_frequency > 0:  # the spring's kick, omega dt <= 1 (stable to 2)
             limits["wall_spring"] = 1.0 / c.solver.wall_spring_frequency
         return limits
+
+    def _reference_speed(self, v: float) -> float:
+        """[m/s] the speed the step limits divide by: v, at least a tenth of sqrt(g dx) (a fluid at rest)."""
+        return max(v, 0.1 * math.sqrt(self.g_mag * self.model.dx), 1e-6)
 
     def chunk_speed(self) -> float:
         """[m/s] the speed the coming chunk's step is taken from: the last measured max speed, allowing
@@ -189,8 +192,7 @@ class Simulation:
         s = self.case.solver
         tau = s.divergence_relaxation_time
         if s.divergence_relaxation_cfl > 0.0 and tau > 0.0:
-            v = self.chunk_speed() if speed is None else speed
-            v_ref = max(v, 0.1 * math.sqrt(self.g_mag * self.model.dx), 1e-6)  # as time_step_limits
+            v_ref = self._reference_speed(self.chunk_speed() if speed is None else speed)
             tau = min(tau, s.divergence_relaxation_cfl * self.model.dx / v_ref)
         return tau
 
