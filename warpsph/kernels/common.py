@@ -93,7 +93,8 @@ class Particles:
 @wp.struct
 class StepInputs:
     """The step's device scalars, one-element arrays: dt is the Control's (``Control.begin_chunk``
-    writes it), the rest the solver's (the tank stage, ``boundary.apply_tank_motion``, writes them)."""
+    writes it), the rest the solver's: the tank stage (``boundary.apply_tank_motion``) writes the
+    tank's, the Simulation writes volume_error and divergence_time between chunks."""
 
     dt: wp.array(dtype=float)  # the time step [s], (1,)
     body_force: wp.array(dtype=wp.vec2)  # gravity plus any frame force on the fluid [m/s^2], (1,)

@@ -40,7 +40,7 @@ def _variant(column: str, *settings) -> tuple[str, list[str], list[tuple]]:
 
 VARIANTS = [
     ("default", [], []),
-    # the step over the projection issue's range (cfl 0.05-0.5, dt_max 0.1-2 ms)
+    # the step over the range a case should run at: cfl 0.05-0.5, dt_max a quarter and twice the default
     _variant("cfl 0.05", ("time.cfl", 0.05)),
     _variant("cfl 0.1", ("time.cfl", 0.1)),
     _variant("cfl 0.2", ("time.cfl", 0.2)),
