@@ -102,6 +102,8 @@ def staged_steps(sim, n: int) -> dict:
     timer = StageTimer(so)
     with timer:
         if hasattr(sim, "stepper"):  # step(state_in, state_out, control), chunks in the stepper
+            if hasattr(sim, "_feed_divergence_time"):  # the chunk's divergence time, as advance() writes it
+                sim._feed_divergence_time(sim.chunk_speed(), dt, dt)
             sim.stepper.begin_chunk(dt, _tank_states(sim, dt, n))
             for _ in range(n):
                 wp.synchronize_device(dev)

@@ -162,6 +162,8 @@ def staged_steps_plain(sim) -> None:
     if hasattr(sim, "stepper"):  # the solver's step(state_in, state_out, control), chunks in the stepper
         from .stages import _tank_states
 
+        if hasattr(sim, "_feed_divergence_time"):  # the chunk's divergence time, as advance() writes it
+            sim._feed_divergence_time(sim.chunk_speed(), dt, dt)
         sim.stepper.begin_chunk(dt, _tank_states(sim, dt, 1))
         so.step(s, s, sim.control)
         s.t += dt
