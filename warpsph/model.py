@@ -128,8 +128,8 @@ class Model:
         prm.cs_dx_sq = (s.smagorinsky_constant * self.dx) ** 2
         prm.w0 = 7.0 / (math.pi * self.h * self.h)
         prm.fs_threshold = s.free_surface_threshold
-        prm.shift_fickian = {"paper": 0, "fickian": 1, "velocity": 2, "rate": 3}[s.shifting_model]
-        prm.shift_eps = s.shifting * {0: 1.0, 1: self.h * self.h, 2: self.h, 3: self.h * self.h}[prm.shift_fickian]
+        prm.shift_fickian = {"paper": 0, "fickian": 1, "velocity": 2, "rate": 3, "default_step": 4}[s.shifting_model]
+        prm.shift_eps = s.shifting * {0: 1.0, 1: self.h * self.h, 2: self.h, 3: self.h * self.h, 4: self.h * self.h}[prm.shift_fickian]
         prm.max_shift = s.max_shift * self.dx
         prm.kernel_correction = 1 if s.kernel_correction else 0
         prm.correction_floor = s.correction_floor

@@ -36,7 +36,7 @@ class SPHParams:
     w0: float  # Wendland C2 normalisation 7 / (pi h^2) [1/m^2]
     fs_threshold: float  # free surface where div r < fs_threshold [-]
     shift_eps: float  # shifting coefficient eps (paper) [-] or A h^2 (fickian) [m^2]
-    shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 2: -A h |u_i| dt sum_j V_j grad_w_ij (Skillen et al. 2013), 0: the paper's Eq. 13-14, 3: -A h^2 (dt / 1 ms) sum_j V_j grad_w_ij (the Fickian as a rate)
+    shift_fickian: int  # 1: dr = -A h^2 sum_j V_j grad_w_ij (Lind et al. 2012), 2: -A h |u_i| dt sum_j V_j grad_w_ij (Skillen et al. 2013), 0: the paper's Eq. 13-14, 3: -A h^2 (dt / 1 ms) sum_j V_j grad_w_ij (the Fickian as a rate), 4: the Fickian times dt over the default step (shifting.default_step_share)
     max_shift: float  # largest shift in one step [m]
     kernel_correction: int  # 1: Bonet-Lok corrected gradients, 0: plain gradients
     correction_floor: float  # inner rows: B_i inverts -M_i with its eigenvalues floored at this [-]

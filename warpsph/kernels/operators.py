@@ -7,7 +7,7 @@ gradient ``B_i grad_w_ij`` (``geometry.compute_correction``; B = I without kerne
 
 import warp as wp
 
-from .common import NeighborList, Particles, SPHParams, kernel_grad_w, neighbor, pair_share, sight_of
+from .common import NeighborList, Particles, SPHParams, kernel_grad_w, neighbor, pair_share
 
 wp.set_module_options({"enable_backward": False})
 
@@ -40,15 +40,21 @@ def pressure_gradient(i: int, pa: Particles, nl: NeighborList, params: SPHParams
 
 @wp.func
 def velocity_gradient(i: int, pa: Particles, nl: NeighborList, params: SPHParams):
-    """Corrected <grad v>_i [1/s]: G[a, b] = d v_a / d x_b (every neighbour, air included)."""
+    """Corrected <grad v>_i [1/s]: G[a, b] = d v_a / d x_b, over the pairs B_i is built from (air left
+    out, a wall in the wet/dry band with its share): the walls above the water, summed against a B
+    built without them, bent the gradient of a linear field by 21 % at the surface beside a wall
+    (tests/test_operators.py)."""
     x_i = pa.x[i]
     v_i = pa.v[i]
     b_i = pa.corr[i]
     g = wp.mat22(0.0, 0.0, 0.0, 0.0)
     for k in range(nl.count[i]):
         j = neighbor(nl, i, k)
+        s_j = pair_share(nl, i, k, j, pa, params)
+        if s_j <= 0.0:
+            continue
         x_ij = x_i - pa.x[j]
         r_ij = wp.length(x_ij)
         if r_ij < params.h:
-            g += (sight_of(nl, i, k) * params.vol) * wp.outer(pa.v[j] - v_i, corrected_grad_w(b_i, x_ij, r_ij, params))
+            g += (s_j * params.vol) * wp.outer(pa.v[j] - v_i, corrected_grad_w(b_i, x_ij, r_ij, params))
     return g

@@ -26,6 +26,18 @@ class Shift:
     dp: wp.array(dtype=float)
 
 
+@wp.func
+def default_step_share(step: StepInputs):
+    """dt over the default step [-], at most 1: the step's share of the step the case's default Courant
+    number and dt_max would take at this speed. That step is the divergence relaxation's time
+    (step.divergence_time: 0 where the step is at least the default one, Simulation writes it each
+    chunk), so a shorter step shifts by its share and the shift a second is the default step's."""
+    tau = step.divergence_time[0]
+    if tau <= 0.0:
+        return 1.0
+    return wp.min(step.dt[0] / tau, 1.0)
+
+
 @wp.kernel
 def compute_shift(
     pa: Particles,
@@ -67,6 +79,8 @@ def compute_shift(
         d = -(params.shift_eps * wp.length(pa.v[i]) * step.dt[0]) * grad_sum
     elif params.shift_fickian == 3:  # the Fickian shift as a rate: A h^2 each millisecond, whatever dt
         d = -(params.shift_eps * step.dt[0] / 1.0e-3) * grad_sum
+    elif params.shift_fickian == 4:  # the Fickian shift of the default step, per second at shorter steps
+        d = -(params.shift_eps * default_step_share(step)) * grad_sum
     free_surface = row_type[i] != ROW_UNKNOWN
     g = wp.length(grad_sum)
     if (free_surface or near_surface != 0) and g > 1.0e-6 / params.dx:

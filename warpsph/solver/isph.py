@@ -174,6 +174,10 @@ class ISPHSolver:
         self._launch(shifting.compute_shift, m.n_fluid, [self.particles(s), self.nl, self.inputs(s), m.params],
                      [self.shift_arrays])
         self._launch(shifting.apply_shift, m.n_fluid, [self.shift_arrays], [s.x, s.v, s.p])
+        # B at the shifted positions: every later sum of the step (predictor, PPE, correction) runs
+        # over them, and B built before the shift leaves the gradient of a linear field inexact by
+        # about the shift over the spacing (tests/test_operators.py)
+        self._launch(geometry.compute_correction, m.n, [self.particles(s), self.nl, m.params], [self.corr])
 
     def predict(self, s: State):
         m, pa, nl = self.model, self.particles(s), self.nl
