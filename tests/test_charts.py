@@ -294,10 +294,12 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
 KNOWN: dict = {
-    # measured 2026-12-24 (CPU, the map's quick size, the case file's step now cfl 0.2; at cfl 1: 0.51)
-    "dam_break": "the wall backstop holds it: 0.33 contacts per 1,000 particle-steps (limit 0.01)",
-    # measured 2026-12-21 (CPU, quick size, three repeats): degraded in 2 of 3 by the backstop
-    "sloshing": "the wall backstop holds it in 2 of 3 repeats: 0.078 contacts per 1,000 particle-steps",
+    # measured 2026-12-25 (CPU, the map's quick size, the defaults with the wall spring; the clip at
+    # 0.5 before: 0.33)
+    "dam_break": "the wall backstop holds it: 0.15 contacts per 1,000 particle-steps (limit 0.01), pressure noise 8.1 %",
+    # measured 2026-12-25 (CPU, quick size, gravity x 1.0001): the map's own run (gravity x 1) is stable
+    # (clustering 0, noise 3.6 %), this repeat is not: at 480 fluid particles the slosh is a draw
+    "sloshing": "with gravity x 1.0001 at 30 mm: clustering 1.9 %, pressure noise 22 %",
 }
 
 
