@@ -39,7 +39,7 @@ if [ "$mode" = prepare ]; then
   rm -rf .devbase .devnew .devcap && mkdir .devbase .devnew .devcap
   git archive "$before" warpsph cases | tar -x -C .devbase
   git archive "$capture" warpsph cases | tar -x -C .devcap
-  git archive HEAD warpsph warpsph_studies cases benchmarks viewer tests/random_cases.py | tar -x -C .devnew
+  git archive HEAD warpsph warpsph_studies cases benchmarks viewer data tests/random_cases.py | tar -x -C .devnew
   rm -rf .devnew/benchmarks/results && cp -r .devnew/benchmarks .devbase/ && cp -r .devnew/benchmarks .devcap/
   git rev-parse --short "$before" > .devbase/COMMIT && git rev-parse --short "$capture" > .devcap/COMMIT
   git rev-parse --short HEAD > .devnew/COMMIT
