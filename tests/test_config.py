@@ -72,7 +72,7 @@ def test_minimal_case_defaults():
     s = c.solver
     assert (s.pressure, s.tolerance, s.max_iterations, s.jacobi_omega) == ("cg", 1e-4, 500, 1.0)
     assert (s.turbulence, s.smagorinsky_constant, s.shifting, s.shifting_model) == ("laminar", 0.2, 0.03, "default_step")
-    assert (s.collision_distance, s.collision_restitution) == (0.5, 0.2)
+    assert (s.collision_distance, s.collision_restitution) == (0.5, 1.0)
     assert s.kernel_correction is True and s.free_surface_threshold == 1.6 and s.max_shift == 0.2
     assert c.probes == []
     assert c.output.snapshots and c.output.walls and c.output.snapshot_interval == 0.0

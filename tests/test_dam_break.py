@@ -6,15 +6,14 @@ over T in [0.8, 2.7] on the same idealised problem: data/splishsplash-dfsph-dam-
 front that converges: cfl 0.1 against 0.4 within 3 % over K&O's points with T in [0.8, 2.7]
 (and a/40 against a/80 within 2 %, measured in docs/time_step.md, too long for the suite).
 
-Known failure (strict xfail, so that a fix shows up): it does not converge in dt. Measured at a/40
-(the test's size, CPU, 2026-12-24, `python -m benchmarks.front_convergence`), the front probe
+Measured at a/40 (the test's size, CPU, `python -m benchmarks.front_convergence`), the front probe
 (`min_neighbors = 2`: the water's edge, spray shed ahead of it not read) at K&O's T = 1.15, 1.54,
-1.94, 2.32: 1.646, 2.026, 2.479, 2.990 a at cfl 0.4 and 1.650, 2.034, 2.609, 3.176 a at cfl 0.1
-(+0.2, +0.4, +5.2, +6.2 %); the largest x of any particle (`min_neighbors = 0`) +6.6 %.
-A connected sheet, not only spray, runs ahead at the small step. (At a/20 the water's edge agrees
-to 2.8 %: the coarse size hides it, so the test runs at a/40, about 80 s.) Two options pass it and
-are not defaults (docs/time_step.md says why): `shifting_model = "rate"` (1.5 %) and
-`correction_floor = 0.6` (2.8 %).
+1.94, 2.32 with the pair collisions elastic (`collision_restitution = 1`, the default since
+2026-12-25): 1.645, 2.030, 2.481, 2.966 a at cfl 0.4 and 1.633, 2.031, 2.484, 3.000 a at cfl 0.1
+(largest change 1.2 %). With restitution 0.2 this failed (strict xfail until 2026-12-25): 2.945 against
+3.075 a at T = 2.32 (4.4 %; the same runs on an H200 2.1 %: the late front moves with rounding by
+about 2 %, so the 3 % bound has about 2 points of room). At a/20 the coarse size hides the defect,
+so the test runs at a/40, about 80 s.
 """
 
 import os
@@ -47,8 +46,6 @@ def _front(cfl: float, t_end: float):
     return ts * np.sqrt(2 * G / A), np.array(fronts) / A
 
 
-@pytest.mark.xfail(strict=True, reason="the water's edge moves ahead as dt falls (a/40: T = 1.935 at 2.479 a, "
-                   "cfl 0.4; 2.626 a, cfl 0.1, +5.9 %): docs/time_step.md")
 def test_front_converges_as_the_time_step_falls(wp):
     ref = _ko()
     sel = (ref[:, 0] >= 0.8) & (ref[:, 0] <= 2.7)
