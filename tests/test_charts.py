@@ -294,12 +294,14 @@ def test_defaults_survive_the_stressing_cases(defaults, case):
 # Until 2026-12-15 the dam break was here (clustering 1.1 to 1.4 % at a/20, t = 0.3 s, against the
 # map's 1 %); with p = 0 on the water's surface instead of on the surface particles it is stable.
 KNOWN: dict = {
-    # measured 2026-12-25 (CPU, the map's quick size, the defaults with the wall spring; the clip at
-    # 0.5 before: 0.33)
-    "dam_break": "the wall backstop holds it: 0.15 contacts per 1,000 particle-steps (limit 0.01), pressure noise 8.1 %",
-    # measured 2026-12-25 (CPU, quick size, gravity x 1.0001): the map's own run (gravity x 1) is stable
-    # (clustering 0, noise 3.6 %), this repeat is not: at 480 fluid particles the slosh is a draw
-    "sloshing": "with gravity x 1.0001 at 30 mm: clustering 1.9 %, pressure noise 22 %",
+    # measured 2026-12-25 (CPU, the map's quick size, the wall spring and elastic pair collisions; the
+    # collisions at restitution 0.2: 0.15 and 8.1 %; the clip at 0.5 before that: 0.33)
+    "dam_break": "the wall backstop holds it: 0.041 contacts per 1,000 particle-steps (limit 0.01), pressure noise 5.2 %",
+    # measured 2026-12-25 (CPU, quick size, gravity x 1.0001, elastic collisions): pressure noise 5.8 %
+    # (the map's own run, gravity x 1: 6.7 %; with restitution 0.2 it was stable, noise 3.6 %, and this
+    # repeat clustered 1.9 %: at 480 fluid particles elastic pairs keep their jitter; at 10 mm the noise
+    # is no higher than with 0.2, docs/walls.md)
+    "sloshing": "with gravity x 1.0001 at 30 mm: pressure noise 5.8 % (limit 5 %)",
 }
 
 
